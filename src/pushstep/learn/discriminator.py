@@ -1,0 +1,106 @@
+"""ICCGAN-style motion discriminator over short windows of frames, with an ensemble of hinge-loss outputs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from pushstep.learn.nets import ActivationName, make_activation, make_hidden_layers, make_output_layer, run_mlp
+from pushstep.learn.normalizer import RunningNorm
+
+
+@dataclass
+class DiscriminatorConfig:
+    """Shape and loss weights of :class:`Discriminator`."""
+
+    hidden: tuple[int, ...] = (256, 128)
+    """Widths of the hidden layers (ICCGAN puts a GRU(256) in front; an MLP over the flat window is cheaper)."""
+    activation: ActivationName = "relu"
+    """Hidden activation."""
+    ensemble: int = 32
+    """Number of outputs; each is one hinge-loss critic and the reward averages them."""
+    gp_weight: float = 10.0
+    """Weight of the gradient penalty (lambda_gp)."""
+    input_clip: float = 5.0
+    """Normalised inputs are clamped to +-input_clip."""
+
+
+class Discriminator(nn.Module):
+    """Scores windows ``(B, W, F)`` of motion features: high for reference motion, low for the policy's.
+
+    Inputs are flattened to ``W * F`` features and normalised by running statistics that the caller updates
+    from both real and fake samples with :meth:`update_normalizer`.
+    """
+
+    def __init__(self, frame_dim: int, window: int = 5, config: DiscriminatorConfig | None = None) -> None:
+        super().__init__()
+        self.config = config = config or DiscriminatorConfig()
+        self.frame_dim = frame_dim
+        self.window = window
+        input_dim = frame_dim * window
+        self.input_norm = RunningNorm(input_dim, clip=config.input_clip)
+        self.hidden = make_hidden_layers(input_dim, config.hidden)
+        self.activation = make_activation(config.activation)
+        feature_dim = config.hidden[-1] if config.hidden else input_dim
+        self.output = make_output_layer(feature_dim, config.ensemble, gain=1.0)
+
+    def _flatten(self, windows: torch.Tensor) -> torch.Tensor:
+        if windows.shape[-2:] != (self.window, self.frame_dim):
+            raise ValueError(f"expected windows (B, {self.window}, {self.frame_dim}), got {tuple(windows.shape)}")
+        return windows.reshape(*windows.shape[:-2], self.window * self.frame_dim)
+
+    def scores(self, normalised: torch.Tensor) -> torch.Tensor:
+        """Ensemble outputs ``(B, E)`` for already-normalised, flattened windows ``(B, W * F)``."""
+        return self.output(run_mlp(self.hidden, self.activation, normalised))
+
+    def forward(self, windows: torch.Tensor) -> torch.Tensor:
+        """Ensemble outputs ``(B, E)`` for raw windows ``(B, W, F)``."""
+        return self.scores(self.input_norm(self._flatten(windows)))
+
+    def update_normalizer(self, real: torch.Tensor, fake: torch.Tensor) -> None:
+        """Merge real and fake windows into the input statistics."""
+        self.input_norm.update(self._flatten(real))
+        self.input_norm.update(self._flatten(fake))
+
+    def loss(self, real: torch.Tensor, fake: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
+        """Hinge loss with gradient penalty.
+
+        ``mean(relu(1 - D(real))) + mean(relu(1 + D(fake))) + gp_weight * mean((|grad D(x_hat)| - 1)^2)``,
+        the means running over batch and ensemble. ``x_hat`` interpolates uniformly at random between
+        *normalised* real and fake windows (pairs taken in batch order; both batches must have the same size),
+        and the penalised ``D`` is the ensemble mean, i.e. the function the reward is built from.
+
+        Returns:
+            the differentiable loss and a dict of floats: ``loss``, ``d_real`` and ``d_fake`` (mean outputs),
+            ``hinge`` and ``gp`` (unweighted penalty).
+        """
+        real_n = self.input_norm(self._flatten(real.detach()))
+        fake_n = self.input_norm(self._flatten(fake.detach()))
+        if real_n.shape != fake_n.shape:
+            raise ValueError("real and fake batches must have the same shape")
+        d_real = self.scores(real_n)
+        d_fake = self.scores(fake_n)
+        hinge = torch.relu(1.0 - d_real).mean() + torch.relu(1.0 + d_fake).mean()
+
+        alpha = torch.rand(real_n.shape[0], 1, dtype=real_n.dtype, device=real_n.device)
+        x_hat = (alpha * real_n + (1.0 - alpha) * fake_n).requires_grad_(True)
+        d_hat = self.scores(x_hat).mean(dim=-1)
+        (grad,) = torch.autograd.grad(d_hat.sum(), x_hat, create_graph=True)
+        gp = (grad.norm(dim=-1) - 1.0).square().mean()
+
+        total = hinge + self.config.gp_weight * gp
+        stats = {
+            "loss": total.item(),
+            "d_real": d_real.mean().item(),
+            "d_fake": d_fake.mean().item(),
+            "hinge": hinge.item(),
+            "gp": gp.item(),
+        }
+        return total, stats
+
+    @torch.no_grad()
+    def reward(self, fake: torch.Tensor) -> torch.Tensor:
+        """Imitation reward ``(B,)`` in [-1, 1]: every ensemble output clamped to [-1, 1], then averaged."""
+        return self(fake).clamp(-1.0, 1.0).mean(dim=-1)

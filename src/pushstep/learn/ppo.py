@@ -1,0 +1,281 @@
+"""Multi-critic PPO: generalised advantage estimation per reward column, advantage combination, updater."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from pushstep.learn.nets import GaussianPolicy, MultiCritic
+
+
+def gae(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    dones: torch.Tensor,
+    timeouts: torch.Tensor,
+    gamma: float,
+    lam: float,
+    next_values_at_timeout: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Generalised advantage estimation, independently for each reward column.
+
+    Args:
+        rewards: ``(T, N, K)`` reward of step ``t`` per environment and column.
+        values: ``(T + 1, N, K)`` value of the observation each step starts from; ``values[T]`` is the value of
+            the observation after the last step.
+        dones: ``(T, N)`` bool, the episode ended at step ``t`` by a terminal event (fall): no bootstrap.
+        timeouts: ``(T, N)`` bool, the episode was cut at step ``t`` by the time limit: bootstrap from the
+            value of the final observation before the reset. Where both flags are set the fall wins.
+        gamma: discount factor.
+        lam: GAE lambda.
+        next_values_at_timeout: ``(T, N, K)`` value of the final (pre-reset) observation, read where
+            ``timeouts`` is set. If None, ``values[t + 1]`` is used there, which is only right when the caller
+            stored pre-reset values.
+
+    Returns:
+        ``(advantages, returns)``, both ``(T, N, K)``, with ``returns = advantages + values[:T]``.
+    """
+    num_steps = rewards.shape[0]
+    if values.shape[0] != num_steps + 1:
+        raise ValueError("values must have one more step than rewards")
+    fell = dones.to(torch.bool)[..., None]
+    timed_out = timeouts.to(torch.bool)[..., None] & ~fell
+    bootstrap = values[1:]
+    if next_values_at_timeout is not None:
+        bootstrap = torch.where(timed_out, next_values_at_timeout, bootstrap)
+    next_values = torch.where(fell, torch.zeros_like(bootstrap), bootstrap)
+    deltas = rewards + gamma * next_values - values[:-1]
+    continues = (~(fell | timed_out)).to(rewards.dtype)
+
+    advantages = torch.zeros_like(rewards)
+    running = torch.zeros_like(rewards[0])
+    for t in reversed(range(num_steps)):
+        running = deltas[t] + gamma * lam * continues[t] * running
+        advantages[t] = running
+    return advantages, advantages + values[:-1]
+
+
+def combine_advantages(advantages: torch.Tensor, weights: torch.Tensor, eps: float = 1e-8) -> torch.Tensor:
+    """Standardise each column of ``advantages (B, K)`` (mean 0, population std 1) and sum with ``weights (K,)``."""
+    mean = advantages.mean(dim=0, keepdim=True)
+    std = advantages.std(dim=0, correction=0, keepdim=True)
+    standardised = (advantages - mean) / (std + eps)
+    return standardised @ weights.to(advantages.dtype)
+
+
+@dataclass
+class PPOConfig:
+    """Hyper-parameters of :class:`PPOUpdater` (defaults follow ICCGAN where it states them)."""
+
+    epochs: int = 5
+    """Passes over each batch."""
+    minibatch_size: int = 256
+    """Samples per gradient step."""
+    clip_ratio: float = 0.2
+    """PPO probability-ratio clip epsilon."""
+    actor_lr: float = 5e-6
+    """Initial actor learning rate (Adam)."""
+    critic_lr: float = 1e-4
+    """Critic learning rate (Adam)."""
+    max_grad_norm: float = 1.0
+    """Gradient-norm clip applied separately to actor and critic."""
+    target_kl: float | None = 0.01
+    """KL-adaptive actor lr: after each epoch halve lr if mean approx KL > 2 * target_kl, multiply it by 1.5
+    if KL < target_kl / 2. None keeps the lr fixed."""
+    actor_lr_min: float = 1e-7
+    """Lower bound of the adaptive actor lr."""
+    actor_lr_max: float = 1e-3
+    """Upper bound of the adaptive actor lr."""
+    clip_value_loss: bool = False
+    """If True, clip the value change around the old prediction (same epsilon as the policy, in normalised
+    units) and take the larger of the clipped and unclipped squared errors."""
+    normalize_returns: bool = True
+    """If True the critic regresses returns normalised per column by running statistics (PopArt-lite)."""
+    entropy_coef: float = 0.0
+    """Entropy bonus weight (ICCGAN uses none)."""
+    gamma: float = 0.95
+    """Discount factor used by :meth:`PPOUpdater.advantages`."""
+    lam: float = 0.95
+    """GAE lambda used by :meth:`PPOUpdater.advantages`."""
+
+
+@dataclass
+class PPOBatch:
+    """One batch of flattened rollout samples (``B = T * N``)."""
+
+    obs: torch.Tensor
+    """``(B, obs_dim)`` raw actor observations."""
+    actions: torch.Tensor
+    """``(B, act_dim)`` actions taken."""
+    logp: torch.Tensor
+    """``(B,)`` log-density of the actions under the behaviour policy."""
+    advantages: torch.Tensor
+    """``(B, K)`` per-column advantages (from :func:`gae`)."""
+    returns: torch.Tensor
+    """``(B, K)`` per-column returns in reward units."""
+    values: torch.Tensor | None = None
+    """``(B, K)`` critic values at collection time in reward units; needed only for value-loss clipping."""
+    critic_obs: torch.Tensor | None = None
+    """``(B, critic_obs_dim)`` critic observations if they differ from ``obs``."""
+
+
+class PPOUpdater:
+    """Clipped-surrogate PPO with one value head per reward term.
+
+    Advantages are standardised per column and combined with ``reward_weights`` once per batch. The
+    observation normalisers of actor and critic are left to the caller; with ``normalize_returns`` the
+    updater owns the critic's return statistics and updates them at the start of every :meth:`update`.
+
+    Construction calls ``torch.set_flush_denormal(True)`` (process-wide): tiny weights and Adam moments
+    otherwise become denormal floats, which make CPU matrix products many times slower.
+    """
+
+    def __init__(
+        self,
+        actor: GaussianPolicy,
+        critic: MultiCritic,
+        reward_weights: Sequence[float],
+        config: PPOConfig | None = None,
+    ) -> None:
+        torch.set_flush_denormal(True)
+        self.config = config or PPOConfig()
+        self.actor = actor
+        self.critic = critic
+        self.reward_weights = torch.as_tensor(reward_weights, dtype=torch.float32)
+        if self.reward_weights.shape != (critic.num_heads,):
+            raise ValueError(f"need one reward weight per critic head ({critic.num_heads})")
+        self.actor_params = [p for p in actor.parameters() if p.requires_grad]
+        self.actor_optimizer = torch.optim.Adam(self.actor_params, lr=self.config.actor_lr)
+        self.critic_optimizer = torch.optim.Adam(critic.parameters(), lr=self.config.critic_lr)
+
+    @property
+    def actor_lr(self) -> float:
+        """Current actor learning rate."""
+        return float(self.actor_optimizer.param_groups[0]["lr"])
+
+    def _set_actor_lr(self, lr: float) -> None:
+        lr = min(max(lr, self.config.actor_lr_min), self.config.actor_lr_max)
+        for group in self.actor_optimizer.param_groups:
+            group["lr"] = lr
+
+    def value_denorm(self, normalised_values: torch.Tensor) -> torch.Tensor:
+        """Map the critic's normalised outputs ``(..., K)`` to reward units."""
+        return self.critic.value_denorm(normalised_values)
+
+    def advantages(
+        self,
+        rewards: torch.Tensor,
+        values: torch.Tensor,
+        dones: torch.Tensor,
+        timeouts: torch.Tensor,
+        next_values_at_timeout: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """:func:`gae` with this config's gamma and lambda."""
+        return gae(rewards, values, dones, timeouts, self.config.gamma, self.config.lam, next_values_at_timeout)
+
+    def _adapt_actor_lr(self, kl: float) -> None:
+        target = self.config.target_kl
+        if target is None:
+            return
+        if kl > 2.0 * target:
+            self._set_actor_lr(self.actor_lr * 0.5)
+        elif kl < 0.5 * target:
+            self._set_actor_lr(self.actor_lr * 1.5)
+
+    def update(self, batch: PPOBatch) -> dict[str, float]:
+        """Run ``epochs`` passes of minibatch updates on ``batch``.
+
+        Returns:
+            means over all minibatches of ``policy_loss``, ``entropy``, ``approx_kl`` (k3 estimator),
+            ``clip_fraction``, ``value_loss`` (sum over heads) and ``value_loss_{k}`` per head (in normalised
+            units when returns are normalised), plus ``actor_lr`` after adaptation.
+        """
+        cfg = self.config
+        critic_obs = batch.obs if batch.critic_obs is None else batch.critic_obs
+        if cfg.normalize_returns:
+            self.critic.update_return_stats(batch.returns)
+        norm = self.critic.return_norm
+        target_values = norm(batch.returns)
+        old_values = norm(batch.values) if batch.values is not None else None
+        if cfg.clip_value_loss and old_values is None:
+            raise ValueError("clip_value_loss needs batch.values")
+        advantages = combine_advantages(batch.advantages, self.reward_weights)
+        old_logp = batch.logp.detach()
+
+        num_samples = batch.obs.shape[0]
+        totals: dict[str, float] = {}
+        num_minibatches = 0
+        for _ in range(cfg.epochs):
+            epoch_kl, epoch_minibatches = 0.0, 0
+            for index in torch.randperm(num_samples).split(cfg.minibatch_size):
+                stats = self._minibatch_step(
+                    batch.obs[index],
+                    batch.actions[index],
+                    old_logp[index],
+                    advantages[index],
+                    critic_obs[index],
+                    target_values[index],
+                    None if old_values is None else old_values[index],
+                )
+                for key, value in stats.items():
+                    totals[key] = totals.get(key, 0.0) + value
+                epoch_kl += stats["approx_kl"]
+                epoch_minibatches += 1
+                num_minibatches += 1
+            self._adapt_actor_lr(epoch_kl / epoch_minibatches)
+        result = {key: value / num_minibatches for key, value in totals.items()}
+        result["actor_lr"] = self.actor_lr
+        return result
+
+    def _minibatch_step(
+        self,
+        obs: torch.Tensor,
+        actions: torch.Tensor,
+        old_logp: torch.Tensor,
+        advantages: torch.Tensor,
+        critic_obs: torch.Tensor,
+        target_values: torch.Tensor,
+        old_values: torch.Tensor | None,
+    ) -> dict[str, float]:
+        cfg = self.config
+        dist = self.actor.distribution(obs)
+        logp = dist.log_prob(actions).sum(-1)
+        log_ratio = logp - old_logp
+        ratio = log_ratio.exp()
+        surrogate = torch.min(ratio * advantages, ratio.clamp(1.0 - cfg.clip_ratio, 1.0 + cfg.clip_ratio) * advantages)
+        entropy = dist.entropy().sum(-1).mean()
+        policy_loss = -surrogate.mean()
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        (policy_loss - cfg.entropy_coef * entropy).backward()
+        nn.utils.clip_grad_norm_(self.actor_params, cfg.max_grad_norm)
+        self.actor_optimizer.step()
+
+        predicted = self.critic(critic_obs)
+        squared_error = (predicted - target_values).square()
+        if cfg.clip_value_loss:
+            assert old_values is not None
+            clipped = old_values + (predicted - old_values).clamp(-cfg.clip_ratio, cfg.clip_ratio)
+            squared_error = torch.max(squared_error, (clipped - target_values).square())
+        value_loss_per_head = squared_error.mean(dim=0)
+        value_loss = value_loss_per_head.sum()
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        value_loss.backward()
+        nn.utils.clip_grad_norm_(self.critic.parameters(), cfg.max_grad_norm)
+        self.critic_optimizer.step()
+
+        with torch.no_grad():
+            approx_kl = ((ratio - 1.0) - log_ratio).mean().item()
+            clip_fraction = ((ratio - 1.0).abs() > cfg.clip_ratio).float().mean().item()
+        stats = {
+            "policy_loss": policy_loss.item(),
+            "entropy": entropy.item(),
+            "approx_kl": approx_kl,
+            "clip_fraction": clip_fraction,
+            "value_loss": value_loss.item(),
+        }
+        for head, head_loss in enumerate(value_loss_per_head.tolist()):
+            stats[f"value_loss_{head}"] = head_loss
+        return stats

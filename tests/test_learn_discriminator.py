@@ -1,0 +1,45 @@
+import math
+
+import torch
+
+from pushstep.learn.discriminator import Discriminator, DiscriminatorConfig
+
+torch.set_num_threads(1)
+
+
+def _windows(batch: int, loc: float) -> torch.Tensor:
+    return torch.randn(batch, 5, 3) + loc
+
+
+def test_discriminator_separates_two_gaussians():
+    torch.manual_seed(0)
+    disc = Discriminator(3, window=5, config=DiscriminatorConfig(hidden=(64, 32), ensemble=8))
+    optimizer = torch.optim.Adam(disc.parameters(), lr=1e-3)
+    for _ in range(60):
+        real, fake = _windows(128, 0.5), _windows(128, -0.5)
+        disc.update_normalizer(real, fake)
+        loss, stats = disc.loss(real, fake)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    real, fake = _windows(512, 0.5), _windows(512, -0.5)
+    assert disc.reward(real).mean().item() > disc.reward(fake).mean().item() + 0.5
+    assert stats["d_real"] > stats["d_fake"]
+
+
+def test_reward_range_and_gradient_penalty():
+    torch.manual_seed(1)
+    disc = Discriminator(3, window=5, config=DiscriminatorConfig(hidden=(32,), ensemble=4))
+    with torch.no_grad():
+        disc.output.weight.mul_(100.0)  # push raw outputs far outside [-1, 1]
+    extreme = torch.cat([_windows(64, 0.0) * 50.0, _windows(64, 0.0) * -50.0])
+    assert disc(extreme).abs().max().item() > 1.0
+    reward = disc.reward(extreme)
+    assert reward.shape == (128,)
+    assert reward.min().item() >= -1.0 and reward.max().item() <= 1.0
+
+    loss, stats = disc.loss(_windows(32, 1.0), _windows(32, -1.0))
+    assert math.isfinite(stats["gp"]) and stats["gp"] >= 0.0
+    assert stats["gp"] > 1.0  # a 100x-scaled network has gradients far from norm 1
+    hinge_only = stats["hinge"]
+    assert math.isclose(loss.item(), hinge_only + 10.0 * stats["gp"], rel_tol=1e-5)

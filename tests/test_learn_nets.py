@@ -1,0 +1,53 @@
+import math
+
+import torch
+
+from pushstep.learn.nets import Actor, ActorConfig, CriticConfig, MultiCritic
+
+torch.set_num_threads(1)
+
+
+def test_actor_initial_distribution_and_act():
+    torch.manual_seed(0)
+    actor = Actor(6, 3, ActorConfig(hidden=(32, 16), activation="relu6"))
+    obs = torch.randn(8, 6)
+    dist = actor.distribution(obs)
+    assert dist.mean.shape == (8, 3)
+    torch.testing.assert_close(dist.stddev, torch.full((8, 3), 0.05))
+    assert dist.mean.abs().max().item() < 0.1  # small last-layer init
+    action, logp = actor.act(obs)
+    assert action.shape == (8, 3) and logp.shape == (8,)
+    torch.testing.assert_close(logp, dist.log_prob(action).sum(-1))
+    mean_action, _ = actor.act(obs, deterministic=True)
+    torch.testing.assert_close(mean_action, dist.mean)
+    assert len(actor.hidden) == 2 and isinstance(actor.activation, torch.nn.ReLU6)
+    torch.testing.assert_close(actor.features(actor.obs_norm(obs)).shape, torch.Size([8, 16]))
+
+
+def test_log_std_is_clamped_and_state_dependent_option():
+    actor = Actor(4, 2, ActorConfig(hidden=(16,), init_std=0.05))
+    assert actor.log_std_param is not None
+    with torch.no_grad():
+        actor.log_std_param.fill_(5.0)
+    assert torch.allclose(actor.distribution(torch.zeros(1, 4)).stddev, torch.ones(1, 2))
+    with torch.no_grad():
+        actor.log_std_param.fill_(-20.0)
+    assert torch.allclose(actor.distribution(torch.zeros(1, 4)).stddev, torch.full((1, 2), 0.01))
+
+    dependent = Actor(4, 2, ActorConfig(hidden=(16,), state_dependent_std=True, init_std=0.2))
+    assert dependent.log_std_param is None and dependent.log_std_head is not None
+    std = dependent.distribution(torch.randn(10, 4)).stddev
+    assert torch.allclose(std, torch.full_like(std, 0.2), rtol=0.1)
+    assert std.std().item() > 0.0
+
+
+def test_multicritic_shape_and_popart_preserves_outputs():
+    torch.manual_seed(1)
+    critic = MultiCritic(5, 3, CriticConfig(hidden=(16, 16)))
+    obs = torch.randn(7, 5)
+    assert critic(obs).shape == (7, 3)
+    before = critic.value(obs)
+    critic.update_return_stats(torch.randn(200, 3) * torch.tensor([1.0, 10.0, 0.1]) + torch.tensor([5.0, -3.0, 0.0]))
+    assert not torch.allclose(critic.return_norm.mean, torch.zeros(3, dtype=torch.float64))
+    torch.testing.assert_close(critic.value(obs), before, rtol=1e-4, atol=1e-5)
+    assert math.isinf(critic.return_norm.clip)

@@ -1,0 +1,82 @@
+import torch
+
+from pushstep.learn.nets import Actor, ActorConfig, CriticConfig, MultiCritic
+from pushstep.learn.ppo import PPOBatch, PPOConfig, PPOUpdater, combine_advantages, gae
+
+torch.set_num_threads(1)
+
+
+def test_gae_hand_computed_with_timeout_and_fall():
+    # gamma = lam = 0.5, T = 3, N = 2, K = 2.
+    # env 0: no episode end.            col 0: r = 1,2,3, V = 1,2,3,4.      col 1: all zero.
+    # env 1: time-out at t=1 (final-obs value 10 in col 0, 4 in col 1), fall at t=2 (V[3] = 100 ignored).
+    rewards = torch.zeros(3, 2, 2)
+    values = torch.zeros(4, 2, 2)
+    rewards[:, 0, 0] = torch.tensor([1.0, 2.0, 3.0])
+    values[:, 0, 0] = torch.tensor([1.0, 2.0, 3.0, 4.0])
+    rewards[:, 1, 0] = 1.0
+    values[:, 1, 0] = torch.tensor([2.0, 2.0, 2.0, 100.0])
+    values[3, 1, 1] = 100.0
+    dones = torch.tensor([[False, False], [False, False], [False, True]])
+    timeouts = torch.tensor([[False, False], [False, True], [False, False]])
+    at_timeout = torch.zeros(3, 2, 2)
+    at_timeout[1, 1] = torch.tensor([10.0, 4.0])
+
+    adv, ret = gae(rewards, values, dones, timeouts, 0.5, 0.5, at_timeout)
+
+    # env 0 col 0: deltas 1, 1.5, 2 -> A2 = 2, A1 = 1.5 + .25*2 = 2, A0 = 1 + .25*2 = 1.5
+    # env 1 col 0: A2 = 1 - 2 = -1 (fall); A1 = 1 + .5*10 - 2 = 4 (cut); A0 = (1 + .5*2 - 2) + .25*4 = 1
+    # env 1 col 1: A2 = 0; A1 = .5*4 = 2; A0 = 0 + .25*2 = 0.5
+    expected_adv = torch.zeros(3, 2, 2)
+    expected_adv[:, 0, 0] = torch.tensor([1.5, 2.0, 2.0])
+    expected_adv[:, 1, 0] = torch.tensor([1.0, 4.0, -1.0])
+    expected_adv[:, 1, 1] = torch.tensor([0.5, 2.0, 0.0])
+    torch.testing.assert_close(adv, expected_adv)
+    expected_ret = expected_adv.clone()
+    expected_ret[:, 0, 0] += torch.tensor([1.0, 2.0, 3.0])
+    expected_ret[:, 1, 0] += 2.0
+    torch.testing.assert_close(ret, expected_ret)
+
+
+def test_gae_timeout_without_final_values_uses_next_value():
+    rewards = torch.tensor([[[1.0]], [[1.0]]])
+    values = torch.tensor([[[0.0]], [[3.0]], [[7.0]]])
+    adv, _ = gae(rewards, values, torch.zeros(2, 1, dtype=torch.bool), torch.tensor([[True], [False]]), 0.5, 1.0)
+    # t=1: 1 + .5*7 - 3 = 1.5; t=0: 1 + .5*3 - 0 = 2.5, not chained across the time-out
+    torch.testing.assert_close(adv[:, 0, 0], torch.tensor([2.5, 1.5]))
+
+
+def test_combine_advantages_standardises_columns():
+    adv = torch.tensor([[1.0, 100.0], [2.0, 300.0], [3.0, 500.0], [6.0, 100.0]])
+    combined = combine_advantages(adv, torch.tensor([0.25, 0.75]))
+    col0 = (adv[:, 0] - 3.0) / adv[:, 0].std(correction=0)
+    col1 = (adv[:, 1] - 250.0) / adv[:, 1].std(correction=0)
+    torch.testing.assert_close(combined, 0.25 * col0 + 0.75 * col1)
+    only_first = combine_advantages(adv, torch.tensor([1.0, 0.0]))
+    assert abs(only_first.mean().item()) < 1e-6 and abs(only_first.std(correction=0).item() - 1.0) < 1e-5
+
+
+def test_ppo_improves_gaussian_bandit():
+    torch.manual_seed(0)
+    actor = Actor(1, 1, ActorConfig(hidden=(16, 16), init_std=0.3))
+    critic = MultiCritic(1, 2, CriticConfig(hidden=(16,)))
+    config = PPOConfig(epochs=4, minibatch_size=64, actor_lr=3e-3, critic_lr=3e-3, actor_lr_max=1e-2)
+    updater = PPOUpdater(actor, critic, reward_weights=[0.5, 0.5], config=config)
+    obs = torch.zeros(256, 1)
+
+    def rewards_of(actions: torch.Tensor) -> torch.Tensor:
+        error = actions[:, 0] - 0.5
+        return torch.stack([-error.square(), -error.abs()], dim=-1)
+
+    initial_reward = rewards_of(actor.act(obs, deterministic=True)[0]).mean().item()
+    for _ in range(30):
+        actions, logp = actor.act(obs)
+        rewards = rewards_of(actions)[None]  # one-step episodes: T = 1, all falls (no bootstrap)
+        with torch.no_grad():
+            values = torch.cat([critic.value(obs)[None], torch.zeros(1, 256, 2)])
+        done = torch.ones(1, 256, dtype=torch.bool)
+        adv, ret = gae(rewards, values, done, torch.zeros_like(done), 0.95, 0.95)
+        stats = updater.update(PPOBatch(obs, actions, logp, adv[0], ret[0], values[0]))
+    final_reward = rewards_of(actor.act(obs, deterministic=True)[0]).mean().item()
+    assert final_reward > initial_reward + 0.2  # initial about -0.37, optimum 0
+    assert set(stats) >= {"policy_loss", "value_loss_0", "value_loss_1", "approx_kl", "clip_fraction", "actor_lr"}
