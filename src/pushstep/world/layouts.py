@@ -111,7 +111,18 @@ def crowd(n: int, density: float | None = None, area: tuple[float, float] | None
     return Layout(positions, headings, "crowd")
 
 
-LAYOUTS = {"single": single, "line": line, "column": column, "line_abreast": line_abreast, "crowd": crowd}
+def grid(n: int, spacing: float = 6.0, heading: float = 0.0) -> Layout:
+    """``n`` agents on a square grid ``spacing`` metres apart: isolated worlds sharing one model
+    (batched training and evaluation)."""
+    _check_count("agents", n)
+    _check_positive("spacing", spacing)
+    side = int(math.ceil(math.sqrt(n)))
+    index = np.arange(n)
+    positions = np.stack([index % side, index // side], axis=1).astype(float) * spacing
+    return Layout(positions, np.full(n, float(heading)), "grid")
+
+
+LAYOUTS = {"single": single, "grid": grid, "line": line, "column": column, "line_abreast": line_abreast, "crowd": crowd}
 
 
 def make_layout(kind: str, **kwargs) -> Layout:
