@@ -12,6 +12,7 @@ import numpy as np
 
 PUSH_SITE = "push_back"
 PUSH_BODY = "upper_trunk"
+TIME_TOLERANCE_S = 1e-7
 
 
 @dataclass(frozen=True)
@@ -58,7 +59,9 @@ class PushSchedule:
         return cls(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
 
     def active(self, t: float) -> np.ndarray:
-        """(N,) whether each push acts at time ``t`` (window [onset, onset + duration))."""
+        """(N,) whether each push acts at time ``t`` (window [onset, onset + duration)). A tolerance
+        far below any step size absorbs the round-off of MuJoCo's accumulated ``data.time``."""
+        t = t + TIME_TOLERANCE_S
         return (t >= self.onset_s) & (t < self.onset_s + self.duration_s) & (self.force_N > 0)
 
     def impulse_Ns(self) -> np.ndarray:

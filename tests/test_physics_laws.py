@@ -1,0 +1,117 @@
+"""Physical laws the simulation core must obey."""
+import mujoco
+import numpy as np
+import pytest
+
+from pushstep.physics.measures import point_in_hull
+from pushstep.world.layouts import line, single
+from pushstep.world.push import PushSchedule
+from pushstep.world.scene import SceneConfig, build_scene
+from pushstep.world.sim import Simulation
+
+
+def _floating_scene(layout):
+    scene = build_scene(layout, config=SceneConfig())
+    scene.model.opt.gravity[:] = 0.0
+    return scene
+
+
+def _lift(scene, height=1.5):
+    qpos = scene.data.qpos[scene.index.qpos].copy()
+    qpos[:, 2] += height
+    return qpos
+
+
+@pytest.mark.parametrize("angle", [0.0, 135.0, 260.0])
+def test_impulse_equals_change_of_linear_momentum(angle):
+    scene = _floating_scene(single(heading=0.4))
+    sim = Simulation(scene, PushSchedule.single(angle, 150.0, 0.5, onset_s=0.1))
+    sim.reset(_lift(scene))
+    sim.physics_step()
+    before = sim.measure().linear_momentum[0].copy()
+    for _ in range(30):
+        sim.control_step()
+    change = sim.measure().linear_momentum[0] - before
+    impulse = sim.applied_impulse[0]
+    assert np.linalg.norm(impulse) == pytest.approx(75.0, rel=1e-6)
+    assert np.linalg.norm(change - impulse) <= 0.01 * np.linalg.norm(impulse)
+    direction = np.deg2rad(angle) + 0.4
+    assert impulse[:2] / np.linalg.norm(impulse) == pytest.approx([np.cos(direction), np.sin(direction)], abs=1e-9)
+
+
+def test_push_at_back_site_changes_angular_momentum_by_its_moment():
+    """dL/dt about the CoM equals (r_site - CoM) x F when the push is the only external force."""
+    scene = _floating_scene(single())
+    sim = Simulation(scene, PushSchedule.single(0.0, 100.0, 0.2, onset_s=0.0))
+    sim.reset(_lift(scene))
+    sim.physics_step()
+    site = scene.index.site["push_back"][0]
+    expected = np.zeros(3)
+    L0 = sim.measure().angular_momentum[0].copy()
+    for _ in range(24):
+        force = sim.pushes.active(scene.time)[0] * np.array([100.0, 0, 0])
+        lever = scene.data.site_xpos[site] - scene.data.sensordata[scene.index.sensor_com[0]]
+        expected += np.cross(lever, force) * scene.model.opt.timestep
+        sim.physics_step()
+    change = sim.measure().angular_momentum[0] - L0
+    assert np.linalg.norm(change - expected) <= 0.03 * np.linalg.norm(expected)
+    assert expected[1] > 0  # a push from behind above the CoM pitches the body forward (+y)
+
+
+def test_static_stance_cop_under_com_and_inside_base_of_support():
+    scene = build_scene(single())
+    sim = Simulation(scene)
+    sim.reset()
+    for _ in range(45):
+        sim.control_step()
+    m = sim.measure()
+    assert m.cop_valid[0]
+    assert np.linalg.norm(m.cop[0, :2] - m.com[0, :2]) < 0.01
+    assert m.vertical_ground_force[0] == pytest.approx(scene.skeleton.mass * 9.81, rel=0.01)
+    contacts = sim.last_contacts
+    feet = contacts.position[(contacts.agent.max(axis=1) == 0)][:, :2]
+    assert point_in_hull(m.cop[0, :2], feet)
+    assert not m.fallen[0]
+
+
+def test_rigid_translation_kinetic_energy_and_momentum():
+    scene = _floating_scene(single())
+    sim = Simulation(scene)
+    sim.reset(_lift(scene))
+    velocity = np.array([0.7, -0.3, 0.2])
+    scene.data.qvel[scene.index.qvel[0, :3]] = velocity
+    mujoco.mj_forward(scene.model, scene.data)
+    sim.physics_step()
+    m = sim.measure()
+    mass = scene.skeleton.mass
+    assert m.kinetic_energy[0] == pytest.approx(0.5 * mass * velocity @ velocity, rel=1e-3)
+    assert m.linear_momentum[0] == pytest.approx(mass * velocity, rel=1e-3)
+
+
+def test_colliding_agents_conserve_momentum_and_contact_forces_match():
+    """Two floating agents collide: total momentum is conserved and the change of the struck agent's
+    momentum equals the time integral of the decoded contact forces on it (Newton's 3rd law)."""
+    scene = _floating_scene(line(2, spacing=0.6))
+    scene.config  # colours already differ for neighbours
+    sim = Simulation(scene)
+    sim.reset(_lift(scene))
+    scene.data.qvel[scene.index.qvel[0, 0]] = 1.5
+    mujoco.mj_forward(scene.model, scene.data)
+    mujoco.mj_step1(scene.model, scene.data)
+    sim.physics_step()
+    m0 = sim.measure()
+    p0 = m0.linear_momentum.copy()
+    on_second = np.zeros(3)
+    dt = scene.model.opt.timestep
+    for _ in range(60):
+        sim.physics_step()
+        table = sim.last_contacts
+        rows = (table.agent[:, 0] == 0) & (table.agent[:, 1] == 1)
+        on_second += table.force[rows].sum(axis=0) * dt
+        rows = (table.agent[:, 0] == 1) & (table.agent[:, 1] == 0)
+        on_second -= table.force[rows].sum(axis=0) * dt
+    p1 = sim.measure().linear_momentum
+    assert np.linalg.norm(on_second) > 5.0, "the agents must have collided"
+    assert np.linalg.norm(p1.sum(axis=0) - p0.sum(axis=0)) < 1e-4 * np.linalg.norm(p0.sum(axis=0))
+    assert np.linalg.norm((p1[1] - p0[1]) - on_second) < 0.02 * np.linalg.norm(on_second)
+    assert any(e.other_agent == 1 for e in sim.contact_log.events)
