@@ -144,7 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="throughput benchmarks")
     bench = p.add_subparsers(dest="what", required=True)
     b = bench.add_parser("physics")
-    b.add_argument("--agents", type=int, default=16)
+    b.add_argument("--agents", type=int, default=64)
     b.add_argument("--seconds", type=_finite, default=2.0)
     b.add_argument("--json")
     b = bench.add_parser("crowd")

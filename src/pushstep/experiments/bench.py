@@ -19,7 +19,7 @@ def _raw_steps_per_s(model: mujoco.MjModel, data: mujoco.MjData, steps: int) -> 
     return steps / (time.perf_counter() - start)
 
 
-def bench_physics(agents: int = 16, seconds: float = 2.0, repeats: int = 3) -> dict:
+def bench_physics(agents: int = 64, seconds: float = 2.0, repeats: int = 3) -> dict:
     """Agent-physics-steps per second: bare ``mj_step`` vs our Simulation (pushes, contact table and
     all balance measures every control step) on the same model, interleaved ``repeats`` times."""
     if agents < 1:

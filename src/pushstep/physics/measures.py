@@ -42,8 +42,9 @@ class AgentMeasures:
     foot_contact: np.ndarray
     """(N, 2) left/right foot touching the ground."""
     bos_centre: np.ndarray
-    """(N, 2) centroid of the base of support (convex hull of the foot-ground contact points);
-    the midpoint of the feet where none touches."""
+    """(N, 2) centre of the base of support: the mean of the sole corners of the feet in ground
+    contact (one foot: its sole's centre; both: the midpoint of the soles); the midpoint of both soles
+    where no foot touches. :func:`base_of_support_centres` gives the exact hull centroid for analysis."""
     kinetic_energy: np.ndarray
     """(N,) kinetic energy of all bodies (translational + rotational), J."""
     heading: np.ndarray
@@ -104,6 +105,14 @@ def base_of_support_centres(points: np.ndarray, owner: np.ndarray, fallback: np.
         if len(group):
             centres[owner[group[0]]] = polygon_centroid(points[group])
     return centres
+
+
+def support_centre(sole_corners: np.ndarray, foot_contact: np.ndarray) -> np.ndarray:
+    """(N, 2) mean of the sole corners (N, 2 feet, 4, 2) of the feet in contact (N, 2); all feet
+    where none is in contact."""
+    weight = np.where(foot_contact.any(axis=1, keepdims=True), foot_contact, True).astype(float)
+    foot_centres = sole_corners.mean(axis=2)
+    return np.einsum("nf,nfk->nk", weight, foot_centres) / weight.sum(axis=1, keepdims=True)
 
 
 def kinetic_energy(mass: np.ndarray, inertia: np.ndarray, linear_velocity: np.ndarray,
@@ -179,8 +188,7 @@ def measure(scene: "Scene", contacts: "ContactTable") -> AgentMeasures:
     nonfoot = np.zeros(n, dtype=bool)
     nonfoot[agent[np.flatnonzero(on_floor & ~is_foot)]] = True
     foot_position = data.xpos[feet]
-    bos = base_of_support_centres(contacts.position[foot_rows, :2], agent[foot_rows],
-                                  foot_position[..., :2].mean(axis=1))
+    bos = support_centre(data.site_xpos[index.sole_corners][..., :2], foot_contact)
 
     bodies = index.body
     omega, v_com = body_velocities(data.cvel[bodies], data.xipos[bodies],

@@ -12,6 +12,7 @@ agents move (:meth:`Scene.recolour`).
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from dataclasses import dataclass, field
 
 import mujoco
@@ -88,6 +89,13 @@ class AgentIndex:
     @property
     def root_body(self) -> np.ndarray:
         return self.body[:, 0]
+
+    @cached_property
+    def sole_corners(self) -> np.ndarray:
+        """(N, 2, 4) site ids of the left/right sole corners."""
+        names = [[f"{side}_sole_{corner}" for corner in ("heel_in", "heel_out", "toe_in", "toe_out")]
+                 for side in ("left", "right")]
+        return np.stack([np.stack([self.site[n] for n in row], axis=1) for row in names], axis=1)
 
 
 @dataclass

@@ -30,6 +30,8 @@ class Simulation:
         self.contact_log = ContactLog(scene)
         self.last_contacts: ContactTable | None = None
         self._next_recolour = 0.0
+        self._push_window: tuple[float, float] | None = None
+        self._wrench_set = False
         self.applied_impulse = np.zeros((scene.n_agents, 3))
         """Time integral of the push force on each agent so far, N s."""
 
@@ -38,8 +40,25 @@ class Simulation:
         self.last_contacts = None
         self.contact_log.clear()
         self.applied_impulse[:] = 0.0
+        self._push_window = None
+        self._wrench_set = False
         self._next_recolour = self.scene.config.recolour_interval_s
         mujoco.mj_step1(self.scene.model, self.scene.data)
+
+    def _pushes_pending(self, t: float) -> bool:
+        """Cheap test whether any push window contains ``t`` (skips the vector work in quiet periods)."""
+        if self._push_window is None:
+            active = self.pushes.force_N > 0
+            if not active.any():
+                self._push_window = (np.inf, -np.inf)
+            else:
+                self._push_window = (float(self.pushes.onset_s[active].min()),
+                                     float((self.pushes.onset_s + self.pushes.duration_s)[active].max()))
+        return self._push_window[0] - 1e-6 <= t < self._push_window[1] + 1e-6
+
+    def pushes_changed(self) -> None:
+        """Call after editing the push schedule's arrays in place."""
+        self._push_window = None
 
     def set_targets(self, targets: np.ndarray, agents: np.ndarray | None = None) -> None:
         """PD targets (N, J) in radians, clipped to each joint's range."""
@@ -49,12 +68,15 @@ class Simulation:
 
     def physics_step(self, read_contacts: bool = True) -> None:
         scene, model, data = self.scene, self.scene.model, self.scene.data
-        force = push_forces(self.pushes, data.time, scene.layout.headings)
-        pushing = np.any(force != 0.0, axis=1)
-        if pushing.any() or self.applied_impulse.any():
+        if self._pushes_pending(data.time):
+            force = push_forces(self.pushes, data.time, scene.layout.headings)
             wrench = wrench_at_site(force, data.site_xpos[self._push_site], data.xipos[self._push_body])
             data.xfrc_applied[self._push_body] = wrench
             self.applied_impulse += force * model.opt.timestep
+            self._wrench_set = True
+        elif self._wrench_set:
+            data.xfrc_applied[self._push_body] = 0.0
+            self._wrench_set = False
         t = data.time
         mujoco.mj_step2(model, data)
         log = scene.config.record_contacts and scene.n_agents > 1
@@ -72,6 +94,7 @@ class Simulation:
         """Optionally set PD targets, then advance one control period."""
         if targets is not None:
             self.set_targets(targets)
+        self._push_window = None  # the schedule's arrays may have been edited between control steps
         substeps = self.scene.config.substeps
         for k in range(substeps):
             self.physics_step(read_contacts=k == substeps - 1)

@@ -1,0 +1,91 @@
+"""Discriminator frames: every link's position and orientation over a window, relative to the latest root.
+
+The same pure function (:func:`pose_windows`) turns simulated agents' link poses and reference clips'
+forward kinematics into windows, so the discriminator cannot tell them apart by construction details.
+Positions are relative to the latest frame's pelvis ground projection (height kept) and rotated by the
+inverse of its heading only (as ICCGAN); orientations use the 6D form (two matrix columns) instead of
+ICCGAN's quaternions, which avoids the sign ambiguity.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+
+from pushstep.body.skeleton import load_humanoid_model, skeleton
+from pushstep.learn.observations import express, root_frame
+
+POSE_FEATURES = 9
+"""Per link: position (3) and 6D orientation (6)."""
+
+
+def pose_windows(pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """(N, W, B * 9) float32 windows from link positions (N, W, B, 3) and rotations (N, W, B, 3, 3)."""
+    n, w = pos.shape[:2]
+    origin, frame = root_frame(pos[:, -1, 0], rot[:, -1, 0])
+    rel, six = express(origin, frame, pos, rot)
+    return np.concatenate([rel, six], axis=-1).reshape(n, w, -1).astype(np.float32)
+
+
+def qpos_link_poses(qpos: np.ndarray, model: mujoco.MjModel | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Forward kinematics of (T, 7 + J) single-humanoid configurations: link positions (T, B, 3) and
+    rotations (T, B, 3, 3) in skeleton body order."""
+    model = load_humanoid_model() if model is None else model
+    data = mujoco.MjData(model)
+    pos = np.empty((len(qpos), model.nbody - 1, 3))
+    rot = np.empty((len(qpos), model.nbody - 1, 3, 3))
+    for t, q in enumerate(qpos):
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        pos[t] = data.xpos[1:]
+        rot[t] = data.xmat[1:].reshape(-1, 3, 3)
+    return pos, rot
+
+
+def resample(qpos: np.ndarray, fps: float, target_fps: float) -> np.ndarray:
+    """Linearly resample (T, 7 + J) configurations from ``fps`` to ``target_fps`` (quaternions renormalised)."""
+    if abs(fps - target_fps) < 1e-9:
+        return qpos
+    times = np.arange(len(qpos)) / fps
+    new = np.arange(0.0, times[-1] + 1e-9, 1.0 / target_fps)
+    out = np.stack([np.interp(new, times, qpos[:, k]) for k in range(qpos.shape[1])], axis=1)
+    out[:, 3:7] /= np.linalg.norm(out[:, 3:7], axis=1, keepdims=True)
+    return out
+
+
+def reference_windows(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], control_hz: float,
+                      window: int = 5) -> np.ndarray:
+    """All windows (M, W, F) of every clip sampled at the control rate."""
+    model = load_humanoid_model()
+    out = []
+    for qpos, clip_fps in zip(qpos_clips, fps):
+        pos, rot = qpos_link_poses(resample(np.asarray(qpos, float), clip_fps, control_hz), model)
+        if len(pos) < window:
+            continue
+        starts = np.arange(len(pos) - window + 1)
+        idx = starts[:, None] + np.arange(window)[None, :]
+        out.append(pose_windows(pos[idx], rot[idx]))
+    if not out:
+        raise ValueError(f"reference motions: no clip has {window} frames at {control_hz:g} Hz")
+    return np.concatenate(out)
+
+
+def sway_clips(count: int = 8, seconds: float = 4.0, fps: float = 30.0, seed: int = 0) -> list[np.ndarray]:
+    """Stand-in reference motions until the recorded dataset exists: quiet stance with slow ankle/hip sway
+    (amplitude up to 2 degrees, 0.2-0.6 Hz), arms swinging slightly. Returns (T, 7 + J) qpos arrays."""
+    sk = skeleton()
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(seconds * fps)) / fps
+    names = ("ankle_dorsi", "hip_flex", "hip_abd", "shoulder_flex", "lumbar_flex")
+    clips = []
+    for _ in range(count):
+        q = np.tile(sk.neutral_qpos, (len(t), 1))
+        for name in names:
+            amp, freq, phase = np.deg2rad(rng.uniform(0.5, 2.0)), rng.uniform(0.2, 0.6), rng.uniform(0, 2 * np.pi)
+            wave = amp * np.sin(2 * np.pi * freq * t + phase)
+            for j, joint in enumerate(sk.joint_names):
+                if joint.endswith(name):
+                    q[:, 7 + j] += wave
+        clips.append(q)
+    return clips

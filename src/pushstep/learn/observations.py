@@ -1,0 +1,56 @@
+"""Policy observations: the past frames of every link's pose and velocity in a heading-aligned root frame.
+
+The frame of an observation is the *latest* root frame: origin at the pelvis ground projection, x axis
+along the pelvis heading, z up. Every past frame is expressed in it, so the policy sees motion. Orientations
+are the first two columns of the rotation matrix (the continuous "6D" form: no quaternion sign flips).
+All functions are pure and vectorised over a leading agent axis N.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+LINK_FEATURES = 15
+"""Per link and frame: position (3), orientation 6D (6), linear velocity (3), angular velocity (3)."""
+
+
+def yaw_of(rotation: np.ndarray) -> np.ndarray:
+    """(...,) heading (yaw of the local x axis) of rotation matrices (..., 3, 3)."""
+    return np.arctan2(rotation[..., 1, 0], rotation[..., 0, 0])
+
+
+def yaw_matrix(yaw: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotations by ``yaw`` about +z."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    zero, one = np.zeros_like(yaw), np.ones_like(yaw)
+    return np.stack([np.stack([c, -s, zero], -1), np.stack([s, c, zero], -1), np.stack([zero, zero, one], -1)], -2)
+
+
+def root_frame(root_pos: np.ndarray, root_rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Heading frame of each agent: origin (N, 3) = pelvis ground projection, rotation (N, 3, 3) = yaw only."""
+    origin = root_pos * np.array([1.0, 1.0, 0.0])
+    return origin, yaw_matrix(yaw_of(root_rot))
+
+
+def express(origin: np.ndarray, frame: np.ndarray, pos: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (N, ..., 3) and rotations (N, ..., 3, 3) in the frames (N, 3), (N, 3, 3).
+    Returns positions (N, ..., 3) and 6D orientations (N, ..., 6)."""
+    lead = (slice(None),) + (None,) * (pos.ndim - 2)
+    rel = np.einsum("n...j,njk->n...k", pos - origin[lead], frame)  # frame^T (pos - origin)
+    local = np.einsum("nji,n...jk->n...ik", frame, rot)
+    six = local[..., :, :2].reshape(*local.shape[:-2], 6)
+    return rel, six
+
+
+def rotate(frame: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """Vectors (N, ..., 3) expressed in the frames (N, 3, 3)."""
+    return np.einsum("n...j,njk->n...k", vec, frame)
+
+
+def observation(pos: np.ndarray, rot: np.ndarray, lin_vel: np.ndarray, ang_vel: np.ndarray) -> np.ndarray:
+    """(N, H * B * 15) observation from link histories, oldest frame first: ``pos`` (N, H, B, 3),
+    ``rot`` (N, H, B, 3, 3), world velocities ``lin_vel``/``ang_vel`` (N, H, B, 3). Body 0 is the root."""
+    n = pos.shape[0]
+    origin, frame = root_frame(pos[:, -1, 0], rot[:, -1, 0])
+    rel, six = express(origin, frame, pos, rot)
+    features = np.concatenate([rel, six, rotate(frame, lin_vel), rotate(frame, ang_vel)], axis=-1)
+    return features.reshape(n, -1).astype(np.float32)

@@ -1,0 +1,104 @@
+"""Pretraining rewards (paper Eqs. 1-3), pure functions vectorised over a leading agent axis N.
+
+Sign of the angular-momentum term of Eq. 3. With the CoP ``c`` on the floor, the ground force ``f`` and
+the CoM ``x``, the rate of angular momentum about the CoM is ``dL/dt = (c - x) x f``. Its y and x
+components give
+
+    c_x = x_x - (x_z f_x + dL_y/dt) / f_z,        c_y = x_y - (x_z f_y - dL_x/dt) / f_z.
+
+Momentum regulation asks for ``f_{x,y} = dp/dt = -d_l p`` and ``dL/dt = -d_h L``, hence
+
+    CoP_target,x = CoM_x + d_l p_x CoM_z / f_z + d_h L_y / f_z          (the paper's Eq. 3)
+    CoP_target,y = CoM_y + d_l p_y CoM_z / f_z - d_h L_x / f_z          (the y analogue: minus sign on L_x).
+
+A forward push (p_x > 0) thus moves the CoP target forward of the CoM: ankle pressure first, a step when
+the target leaves the foot.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pushstep.physics.measures import GRAVITY, wrap_angle
+
+WEIGHTS = (0.6, 0.2, 0.2)
+"""Eq. 1: w_i (imitation), w_g (balance), w_q (quality)."""
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Constants of the balance and quality rewards."""
+
+    d_l: float = 4.0
+    """Linear-momentum damping of Eq. 3, 1/s."""
+    d_h: float = 6.0
+    """Angular-momentum damping of Eq. 3, 1/s."""
+    min_support_fraction: float = 0.3
+    """f_z in Eq. 3 is clamped below to this fraction of body weight (f_z -> 0 in push-off would blow up)."""
+    foot_slide_scale_m: float = 0.01
+    """r_foot = exp(-sliding / scale), sliding = metres the supporting feet moved in one control step."""
+    heading_scale_rad: float = 0.35
+    """r_heading = exp(-|heading - initial heading| / scale)."""
+    effort_scale_J: float = 20.0
+    """r_effort = exp(-(KE - KE_com) / scale): kinetic energy beyond the whole-body translation."""
+
+
+def support_centre(sole_centres: np.ndarray, foot_contact: np.ndarray) -> np.ndarray:
+    """(N, 2) centre of the base of support: mean of the sole centres (N, 2, 2) of the feet in contact
+    (N, 2); both feet where none touches. For flat, equal soles this is the support polygon's centroid in
+    single support and in double support alike."""
+    weight = np.where(foot_contact.any(axis=1, keepdims=True), foot_contact, True).astype(float)
+    return np.einsum("nf,nfk->nk", weight, sole_centres) / weight.sum(axis=1, keepdims=True)
+
+
+def com_target(bos_centre: np.ndarray, rest_height: float) -> np.ndarray:
+    """(N, 3) CoM target of Eq. 2: the base-of-support centre at the resting CoM height."""
+    return np.concatenate([bos_centre, np.full((len(bos_centre), 1), rest_height)], axis=1)
+
+
+def cop_target(com: np.ndarray, momentum: np.ndarray, angular_momentum: np.ndarray, vertical_force: np.ndarray,
+               mass: np.ndarray | float, cfg: RewardConfig = RewardConfig()) -> np.ndarray:
+    """(N, 2) CoP target of Eq. 3 (module docstring), from CoM (N, 3), linear momentum p (N, 3), angular
+    momentum about the CoM L (N, 3) and the vertical ground force f_z (N,)."""
+    fz = np.maximum(vertical_force, cfg.min_support_fraction * np.asarray(mass) * GRAVITY)
+    x = com[:, 0] + cfg.d_l * momentum[:, 0] * com[:, 2] / fz + cfg.d_h * angular_momentum[:, 1] / fz
+    y = com[:, 1] + cfg.d_l * momentum[:, 1] * com[:, 2] / fz - cfg.d_h * angular_momentum[:, 0] / fz
+    return np.stack([x, y], axis=1)
+
+
+def r_balance(com: np.ndarray, com_goal: np.ndarray, cop: np.ndarray, cop_goal: np.ndarray,
+              cop_valid: np.ndarray) -> np.ndarray:
+    """Eq. 2: exp(-||CoM - CoM_target||) + exp(-||CoP - CoP_target||), in [0, 2]; distances in metres,
+    the CoP term horizontal. Without foot contact there is no CoP and its term is 0."""
+    com_term = np.exp(-np.linalg.norm(com - com_goal, axis=1))
+    cop_term = np.exp(-np.linalg.norm(cop[:, :2] - cop_goal, axis=1))
+    return com_term + np.where(cop_valid, cop_term, 0.0)
+
+
+def internal_kinetic_energy(kinetic_energy: np.ndarray, mass: np.ndarray | float, com_velocity: np.ndarray) -> np.ndarray:
+    """(N,) kinetic energy minus that of the whole-body translation 1/2 m |v_com|^2 (Koenig's theorem):
+    the energy of limbs moving relative to the CoM, which a push does not require."""
+    return np.maximum(kinetic_energy - 0.5 * np.asarray(mass) * np.sum(com_velocity ** 2, axis=1), 0.0)
+
+
+def r_quality(sliding_m: np.ndarray, heading: np.ndarray, heading0: np.ndarray, internal_energy: np.ndarray,
+              cfg: RewardConfig = RewardConfig()) -> np.ndarray:
+    """r_quality = (r_foot + r_heading + r_effort) / 3 in [0, 1], with r_foot = exp(-sliding / s_f),
+    r_heading = exp(-|wrap(heading - heading0)| / s_h), r_effort = exp(-KE_internal / s_e)."""
+    r_foot = np.exp(-sliding_m / cfg.foot_slide_scale_m)
+    r_heading = np.exp(-np.abs(wrap_angle(heading - heading0)) / cfg.heading_scale_rad)
+    r_effort = np.exp(-internal_energy / cfg.effort_scale_J)
+    return (r_foot + r_heading + r_effort) / 3.0
+
+
+def imitation_column(r_imit: np.ndarray) -> np.ndarray:
+    """The imitation term of Eq. 1 before weighting: (r_imit + 1) / 2 in [0, 1]."""
+    return 0.5 * (np.asarray(r_imit) + 1.0)
+
+
+def total_reward(r_imit: np.ndarray, balance: np.ndarray, quality: np.ndarray,
+                 weights: tuple[float, float, float] = WEIGHTS) -> np.ndarray:
+    """Eq. 1: w_i (r_imit + 1) / 2 + w_g r_balance + w_q r_quality."""
+    w_i, w_g, w_q = weights
+    return w_i * imitation_column(r_imit) + w_g * balance + w_q * quality
