@@ -67,10 +67,15 @@ def cmd_bench(args) -> int:
     from pushstep.experiments import bench
     if args.what == "physics":
         result = bench.bench_physics(agents=args.agents, seconds=args.seconds)
-        keys = ["raw_physics_steps_per_s", "env_physics_steps_per_s", "ratio"]
+        result.update(bench.bench_batched(worlds=args.agents, seconds=args.seconds))
+        keys = ["raw_physics_steps_per_s", "env_physics_steps_per_s", "ratio", "two_thread_physics_steps_per_s",
+                "thread_speedup"]
     elif args.what == "crowd":
         result = bench.bench_crowd(args.agents_list, seconds=args.seconds)
         keys = ["rows"]
+    elif args.what == "timestep":
+        result = bench.bench_timestep(force_N=args.force)
+        keys = ["speedup_1_120_over_1_240", "max_com_difference_m", "rows"]
     else:
         from pushstep.learn.cli import bench_train
         return bench_train(args)
@@ -150,6 +155,9 @@ def build_parser() -> argparse.ArgumentParser:
     b = bench.add_parser("crowd")
     b.add_argument("--agents", dest="agents_list", type=int, nargs="+", default=[16, 64, 128, 256])
     b.add_argument("--seconds", type=_finite, default=1.0)
+    b.add_argument("--json")
+    b = bench.add_parser("timestep")
+    b.add_argument("--force", type=_finite, default=40.0)
     b.add_argument("--json")
     try:
         from pushstep.learn.cli import add_bench_train_arguments

@@ -11,7 +11,7 @@
   <default>
     <default class="body">
       <joint type="hinge" damping="0" armature="0.02" limited="true" solreflimit="0.02 1"/>
-      <geom condim="3" friction="1.0 0.02 0.002" solref="0.01 1" margin="0.001" rgba="0.75 0.62 0.5 1"/>
+      <geom condim="3" friction="1.0 0.02 0.002" margin="0.001" rgba="0.75 0.62 0.5 1"/>
       <site size="0.02" rgba="1 0.2 0.2 1" group="4"/>
       <position inheritrange="1"/>
       <default class="trunk_joint"><position kp="800" kv="80" forcerange="-400 400"/></default>
@@ -19,9 +19,9 @@
       <default class="shoulder_joint"><position kp="250" kv="25" forcerange="-150 150"/></default>
       <default class="elbow_joint"><position kp="150" kv="15" forcerange="-100 100"/></default>
       <default class="wrist_joint"><position kp="30" kv="3" forcerange="-25 25"/></default>
-      <default class="hip_joint"><position kp="600" kv="60" forcerange="-350 350"/></default>
-      <default class="knee_joint"><position kp="600" kv="60" forcerange="-350 350"/></default>
-      <default class="ankle_joint"><position kp="600" kv="60" forcerange="-250 250"/></default>
+      <default class="hip_joint"><position kp="1000" kv="100" forcerange="-400 400"/></default>
+      <default class="knee_joint"><position kp="1000" kv="100" forcerange="-400 400"/></default>
+      <default class="ankle_joint"><position kp="800" kv="80" forcerange="-300 300"/></default>
       <default class="foot"><geom type="box" rgba="0.25 0.25 0.3 1" friction="1.0 0.02 0.002"/></default>
     </default>
   </default>

@@ -76,3 +76,48 @@ def bench_crowd(agent_counts: list[int], seconds: float = 1.0, density: float = 
                      "contacts": float(np.mean(contacts)), "contact_events": len(sim.contact_log.events),
                      "colours": int(scene.colours.max())})
     return {"density_per_m2": density, "seconds": seconds, "rows": rows}
+
+
+def bench_timestep(force_N: float = 40.0, seconds: float = 4.0) -> dict:
+    """Choose the physics step by measurement: the same PD-hold push trial at 1/240 s and 1/120 s.
+    Reports throughput and how far the CoM trajectories of the two differ."""
+    from pushstep.world.layouts import single
+    from pushstep.world.push import PushSchedule
+    rows = {}
+    for label, dt in (("1/240", 1 / 240), ("1/120", 1 / 120)):
+        scene = build_scene(single(), config=SceneConfig(timestep_s=dt))
+        sim = Simulation(scene, PushSchedule.single(0.0, force_N, 1.0, onset_s=1.0))
+        sim.reset()
+        com, penetration = [], 0.0
+        start = time.perf_counter()
+        for _ in range(int(seconds * scene.config.control_hz)):
+            sim.control_step()
+            com.append(sim.measure().com[0].copy())
+            if scene.data.ncon:
+                penetration = max(penetration, float(-np.min(scene.data.contact.dist[:scene.data.ncon])))
+        wall = time.perf_counter() - start
+        rows[label] = {"timestep_s": dt, "real_time_factor": scene.time / wall, "com": np.asarray(com),
+                       "fell": bool(sim.measure().fallen[0]), "max_penetration_m": penetration}
+    difference = np.linalg.norm(rows["1/240"]["com"] - rows["1/120"]["com"], axis=1).max()
+    return {"force_N": force_N,
+            "speedup_1_120_over_1_240": rows["1/120"]["real_time_factor"] / rows["1/240"]["real_time_factor"],
+            "max_com_difference_m": float(difference),
+            "rows": [{k: v for k, v in row.items() if k != "com"} | {"label": label} for label, row in rows.items()]}
+
+
+def bench_batched(worlds: int = 64, seconds: float = 2.0) -> dict:
+    """Agent-physics-steps per second of :class:`BatchedWorlds` on one shard vs two threads."""
+    from pushstep.world.batch import BatchedWorlds
+    rates = {}
+    for shards in (1, 2):
+        batch = BatchedWorlds(worlds, shards=shards)
+        batch.reset()
+        steps = max(1, int(seconds * 30))
+        start = time.perf_counter()
+        for _ in range(steps):
+            batch.control_step()
+            batch.measure()
+        rates[shards] = steps * batch.sims[0].scene.config.substeps * worlds / (time.perf_counter() - start)
+        batch.close()
+    return {"one_thread_physics_steps_per_s": rates[1], "two_thread_physics_steps_per_s": rates[2],
+            "thread_speedup": rates[2] / rates[1]}

@@ -34,16 +34,18 @@ def root_frame(root_pos: np.ndarray, root_rot: np.ndarray) -> tuple[np.ndarray, 
 def express(origin: np.ndarray, frame: np.ndarray, pos: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Positions (N, ..., 3) and rotations (N, ..., 3, 3) in the frames (N, 3), (N, 3, 3).
     Returns positions (N, ..., 3) and 6D orientations (N, ..., 6)."""
-    lead = (slice(None),) + (None,) * (pos.ndim - 2)
-    rel = np.einsum("n...j,njk->n...k", pos - origin[lead], frame)  # frame^T (pos - origin)
-    local = np.einsum("nji,n...jk->n...ik", frame, rot)
-    six = local[..., :, :2].reshape(*local.shape[:-2], 6)
+    n, shape = pos.shape[0], pos.shape[1:-1]
+    flat = pos.reshape(n, -1, 3) - origin[:, None, :]
+    rel = np.matmul(flat, frame).reshape(pos.shape)  # row vectors: frame^T (pos - origin)
+    # Only the first two columns are kept, so only those are computed: frame^T rot[:, :, :2].
+    local = np.matmul(frame.transpose(0, 2, 1)[:, None], rot.reshape(n, -1, 3, 3)[..., :2])
+    six = local.reshape(n, *shape, 6)
     return rel, six
 
 
 def rotate(frame: np.ndarray, vec: np.ndarray) -> np.ndarray:
     """Vectors (N, ..., 3) expressed in the frames (N, 3, 3)."""
-    return np.einsum("n...j,njk->n...k", vec, frame)
+    return np.matmul(vec.reshape(len(vec), -1, 3), frame).reshape(vec.shape)
 
 
 def observation(pos: np.ndarray, rot: np.ndarray, lin_vel: np.ndarray, ang_vel: np.ndarray) -> np.ndarray:

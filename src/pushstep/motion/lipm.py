@@ -52,6 +52,8 @@ class BalanceConfig:
     """Swing duration of the closing step that brings the feet together."""
     xcom_offset_m: float = 0.05
     """Distance b the stepping foot's sole centre lands beyond the XCoM along the push (Hof: ~constant)."""
+    xcom_offset_lateral_m: float = 0.03
+    """Across the push, the sole centre lands this far beyond the XCoM when the XCoM left the foot's lane."""
     max_step_m: float = 0.85
     """Largest displacement of a stepping foot."""
     max_width_m: float = 0.62
@@ -259,8 +261,8 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
         n = np.array([-d[1], d[0]])
         along = xi @ d + cfg.xcom_offset_m
         # Across the push the foot keeps its lane unless the XCoM drifted out of it in single support.
-        reach = FOOT_HALF_WIDTH - cfg.cop_margin_m - 0.008
-        across = float(np.clip(step.start @ n, xi @ n - reach, xi @ n + reach))
+        lane, drift = step.start @ n, xi @ n
+        across = drift + float(np.clip(lane - drift, -cfg.xcom_offset_lateral_m, cfg.xcom_offset_lateral_m))
         goal = along * d + across * n
         side = 1.0 if step.foot == 0 else -1.0  # left foot stays left of the right foot
         gap = side * (goal[1] - feet[stance, 1])
@@ -295,15 +297,12 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
                 lead = pending.foot
                 target = feet[lead] + np.array(cfg.com_foot_offset)
                 phase, t_phase = "settle", t
-                if signed_distance(body.xcom, hull_of((0, 1), 0.0)) > 0 and n_recovery < cfg.max_recovery_steps:
-                    target = feet.mean(axis=0) + np.array(cfg.com_rest_offset)
-                    phase = "stand"
             else:
                 target = feet.mean(axis=0) + np.array(cfg.com_rest_offset)
                 phase = "final"
                 end_sample = int(round(pending.t_land * cfg.sample_hz + cfg.final_hold_s * cfg.sample_hz))
             pending = None
-        if phase == "stand" and t >= onset_s and n_recovery < cfg.max_recovery_steps \
+        if phase in ("stand", "settle") and t >= onset_s and n_recovery < cfg.max_recovery_steps \
                 and signed_distance(body.xcom, hull_of(contact, 0.0)) > 0:
             lateral = d[1]
             if n_recovery > 0:

@@ -239,6 +239,7 @@ def build_scene(layout: Layout, props: Props | None = None, config: SceneConfig 
         _add_wall(spec, wall, f"moving_wall{k}", wall.start_point, mocap=True)
 
     humanoid = mujoco.MjSpec.from_file(str(HUMANOID_XML))
+    humanoid.option.timestep = config.timestep_s  # the parent's settings win; matching them avoids a warning
     for i in range(layout.count):
         frame = spec.worldbody.add_frame()
         spec.attach(humanoid.copy(), prefix=f"a{i}/", frame=frame)

@@ -1,0 +1,413 @@
+"""Batched push-recovery training environment: M isolated humanoids in a few scenes, stepped in threads.
+
+Each scene is a grid of agents ``spacing_m`` apart, each with its own wall ``wall_distance_m`` ahead that
+is switched on or off per episode (collision bits and transparency), so every read, observation and
+reward is one numpy expression over agents. Scenes are stepped in a thread pool: ``mj_step1``/``mj_step2``
+release the GIL, so two scenes use two cores.
+
+Reward columns returned by :meth:`PushRecoveryEnv.step` are ``REWARD_NAMES`` (balance, quality); the
+trainer adds the imitation column from the discriminator, which reads ``info["disc_windows"]``.
+"""
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from pushstep.body.skeleton import SITE_NAMES, skeleton
+from pushstep.learn import rewards as R
+from pushstep.learn.features import pose_windows
+from pushstep.learn.observations import LINK_FEATURES, observation, yaw_of
+from pushstep.physics.measures import FALL_HEAD_HEIGHT_M, body_velocities, centre_of_pressure, kinetic_energy
+from pushstep.world.layouts import Layout
+from pushstep.world.props import Props, wall_ahead
+from pushstep.world.push import PushSchedule
+from pushstep.world.scene import SceneConfig, build_scene
+from pushstep.world.sim import Simulation
+
+REWARD_NAMES = ("balance", "quality")
+OBS_FRAMES = 4
+DISC_FRAMES = 5
+SOLE_SITES = tuple(n for n in SITE_NAMES if "_sole_" in n)
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Episodes of the push-recovery environment."""
+
+    n_envs: int = 64
+    """Number of agents (parallel episodes)."""
+    n_scenes: int = 2
+    """Scenes the agents are split into, each stepped by its own thread (use the number of cores)."""
+    spacing_m: float = 6.0
+    """Distance between neighbouring agents of the grid (isolated: they never touch)."""
+    wall_probability: float = 0.5
+    """Chance that an episode has the wall 1 m ahead (the dataset's wall, prompting arm raising)."""
+    wall_distance_m: float = 1.0
+    """Distance from the pelvis to the wall's near face."""
+    push_angle_deg: tuple[float, float] = (0.0, 360.0)
+    """Push direction relative to the heading, uniform in this range (0 = pushed forward)."""
+    push_force_N: tuple[float, float] = (70.0, 200.0)
+    """Push magnitude range once the curriculum is complete."""
+    push_duration_s: tuple[float, float] = (0.7, 1.3)
+    """Push duration, uniform."""
+    push_onset_s: tuple[float, float] = (0.3, 1.5)
+    """Push start after the episode start, uniform."""
+    no_push_probability: float = 0.1
+    """Chance of an episode without a push (standing still must stay a good answer)."""
+    episode_s: float = 4.5
+    """Episode length; reaching it is a time-out (bootstrapped), not a terminal state."""
+    joint_noise_rad: float = 0.03
+    """Standard deviation of the noise added to the initial joint angles."""
+    curriculum_start_N: float = 40.0
+    """Initial maximum push force. While the curriculum runs, forces are uniform in [lo, F_max] with lo
+    rising from 0 to push_force_N[0] with the curriculum's progress (DESIGN 6b: including 0 N is essential)."""
+    curriculum_final_N: float = 250.0
+    """Last maximum force of the curriculum (beyond push_force_N[1], to generalise up to 240 N)."""
+    curriculum_step_N: float = 10.0
+    """F_max increment each time the survival rate of pushed episodes reaches the threshold."""
+    curriculum_threshold: float = 0.8
+    """Survival rate of the episodes finished since the last check that raises F_max."""
+    action_scale: float = 1.0
+    """Targets are neutral pose + action * scale * half joint range (clipped to the range): action 0 holds
+    the neutral stance."""
+    timestep_s: float = 1.0 / 120.0
+    """Physics step."""
+    control_hz: float = 30.0
+    """Policy rate."""
+    rewards: R.RewardConfig = field(default_factory=R.RewardConfig)
+    """Constants of the balance and quality rewards."""
+
+    def __post_init__(self) -> None:
+        if self.n_envs < 1 or self.n_scenes < 1 or self.n_envs % self.n_scenes:
+            raise ValueError("n_envs must be a positive multiple of n_scenes")
+        for name in ("push_angle_deg", "push_force_N", "push_duration_s", "push_onset_s"):
+            lo, hi = getattr(self, name)
+            if not lo <= hi:
+                raise ValueError(f"{name}: need low <= high, got {(lo, hi)}")
+        if not 0.0 <= self.wall_probability <= 1.0:
+            raise ValueError("wall_probability must be in [0, 1]")
+
+
+@dataclass
+class _Part:
+    """One scene and the slice of global agent ids it holds."""
+
+    sim: Simulation
+    ids: slice
+    wall_geoms: np.ndarray
+    wall_contype: int
+    wall_conaffinity: int
+
+
+def _grid(n: int, spacing: float) -> np.ndarray:
+    side = int(np.ceil(np.sqrt(n)))
+    k = np.arange(n)
+    return np.stack([(k % side) * spacing, (k // side) * spacing], axis=1).astype(float)
+
+
+class PushRecoveryEnv:
+    """Batched environment; arrays have a leading axis of ``n_envs`` agents."""
+
+    reward_names = REWARD_NAMES
+
+    def __init__(self, config: EnvConfig | None = None, seed: int = 0, auto_reset: bool = True):
+        self.config = cfg = config or EnvConfig()
+        self.rng = np.random.default_rng(seed)
+        self.auto_reset = auto_reset
+        self.sk = sk = skeleton()
+        self.n = cfg.n_envs
+        per = cfg.n_envs // cfg.n_scenes
+        scene_cfg = SceneConfig(timestep_s=cfg.timestep_s, control_hz=cfg.control_hz, record_contacts=False,
+                                recolour_interval_s=1e12)
+        self.parts: list[_Part] = []
+        for s in range(cfg.n_scenes):
+            pos = _grid(per, cfg.spacing_m)
+            walls = tuple(wall_ahead(cfg.wall_distance_m, p, 0.0, width=2.5) for p in pos)
+            scene = build_scene(Layout(pos, np.zeros(per), "training_grid"), Props(walls=walls), scene_cfg)
+            sim = Simulation(scene, PushSchedule.none(per))
+            sim.reset()
+            geoms = np.array([scene.model.geom(f"wall{k}").id for k in range(per)])
+            self.parts.append(_Part(sim, slice(s * per, (s + 1) * per), geoms,
+                                    int(scene.model.geom_contype[geoms[0]]), int(scene.model.geom_conaffinity[geoms[0]])))
+        self.pool = ThreadPoolExecutor(cfg.n_scenes) if cfg.n_scenes > 1 else None
+        self.n_bodies = len(sk.body_names)
+        self.obs_dim = OBS_FRAMES * self.n_bodies * LINK_FEATURES
+        self.act_dim = sk.dof
+        self.mass = sk.mass
+        self.origin = np.concatenate([p.sim.scene.layout.positions for p in self.parts])
+        self._feet = [sk.body_index("left_foot"), sk.body_index("right_foot")]
+        self.rest_height = _rest_com_height()
+        self.force_max = cfg.curriculum_start_N
+        self.episode_step = np.zeros(self.n, dtype=int)
+        self.max_steps = int(round(cfg.episode_s * cfg.control_hz))
+        self.heading0 = np.zeros(self.n)
+        self.wall_on = np.zeros(self.n, dtype=bool)
+        self.push_force = np.zeros(self.n)
+        self._finished = {"fell": 0, "survived": 0}
+        h = DISC_FRAMES
+        self.hist_pos = np.zeros((self.n, h, self.n_bodies, 3))
+        self.hist_rot = np.zeros((self.n, h, self.n_bodies, 3, 3))
+        self.hist_lin = np.zeros((self.n, h, self.n_bodies, 3))
+        self.hist_ang = np.zeros((self.n, h, self.n_bodies, 3))
+        self.state: dict[str, np.ndarray] = {}
+
+    # ----- reading the simulation ---------------------------------------------------------------
+    def _read(self) -> dict[str, np.ndarray]:
+        """Everything observations and rewards need, for all agents (current state, last step's contacts)."""
+        parts = [_read_scene(p.sim, self._feet) for p in self.parts]
+        return {k: np.concatenate([d[k] for d in parts]) for k in parts[0]}
+
+    def _push_history(self, state: dict[str, np.ndarray], fill: np.ndarray | None = None) -> None:
+        new = (state["pos"], state["rot"], state["lin_vel"], state["ang_vel"])
+        for hist, value in zip((self.hist_pos, self.hist_rot, self.hist_lin, self.hist_ang), new):
+            hist[:, :-1] = hist[:, 1:]
+            hist[:, -1] = value
+            if fill is not None and fill.any():
+                hist[fill] = value[fill][:, None]
+
+    def observe(self) -> np.ndarray:
+        return observation(self.hist_pos[:, -OBS_FRAMES:], self.hist_rot[:, -OBS_FRAMES:],
+                           self.hist_lin[:, -OBS_FRAMES:], self.hist_ang[:, -OBS_FRAMES:])
+
+    def disc_windows(self) -> np.ndarray:
+        """(N, 5, F) discriminator windows of the latest frames."""
+        return pose_windows(self.hist_pos, self.hist_rot)
+
+    # ----- episodes ----------------------------------------------------------------------------
+    def _sample_pushes(self, count: int) -> dict[str, np.ndarray]:
+        cfg, rng = self.config, self.rng
+        span = max(cfg.curriculum_final_N - cfg.curriculum_start_N, 1e-9)
+        progress = np.clip((self.force_max - cfg.curriculum_start_N) / span, 0.0, 1.0)
+        lo = progress * cfg.push_force_N[0]
+        force = rng.uniform(lo, max(self.force_max, lo), count) * (rng.random(count) >= cfg.no_push_probability)
+        return {"angle": rng.uniform(*cfg.push_angle_deg, count), "force": force,
+                "duration": rng.uniform(*cfg.push_duration_s, count), "onset": rng.uniform(*cfg.push_onset_s, count),
+                "wall": rng.random(count) < cfg.wall_probability}
+
+    def reset_agents(self, ids: np.ndarray, pushes: dict[str, np.ndarray] | None = None,
+                     noise: bool = True) -> None:
+        """Start new episodes for global agent ``ids``: neutral pose (+ joint noise), a new push, wall on/off.
+        ``pushes`` (keys angle, force, duration, onset, wall; arrays like ``ids``) overrides the sampling."""
+        ids = np.asarray(ids, dtype=int)
+        if len(ids) == 0:
+            return
+        sk, cfg = self.sk, self.config
+        p = pushes if pushes is not None else self._sample_pushes(len(ids))
+        for part in self.parts:
+            start = part.ids.start
+            mask = (ids >= start) & (ids < part.ids.stop)
+            if not mask.any():
+                continue
+            local = ids[mask] - start
+            sim, scene = part.sim, part.sim.scene
+            data, index = scene.data, scene.index
+            qpos = np.tile(sk.neutral_qpos, (len(local), 1))
+            qpos[:, :2] = scene.layout.positions[local]
+            if noise and cfg.joint_noise_rad > 0:
+                low, high = sk.joint_range.T
+                qpos[:, 7:] = np.clip(qpos[:, 7:] + self.rng.normal(0, cfg.joint_noise_rad, (len(local), sk.dof)), low, high)
+            data.qpos[index.qpos[local]] = qpos
+            data.qvel[index.qvel[local]] = 0.0
+            data.ctrl[index.actuator[local]] = qpos[:, 7:]
+            data.xfrc_applied[index.body[local]] = 0.0
+            sim.applied_impulse[local] = 0.0
+            pushes_ = sim.pushes
+            pushes_.angle_deg[local] = p["angle"][mask]
+            pushes_.force_N[local] = p["force"][mask]
+            pushes_.duration_s[local] = p["duration"][mask]
+            pushes_.onset_s[local] = data.time + p["onset"][mask]
+            wall = np.asarray(p["wall"][mask], bool)
+            geoms = part.wall_geoms[local]
+            scene.model.geom_contype[geoms] = np.where(wall, part.wall_contype, 0)
+            scene.model.geom_conaffinity[geoms] = np.where(wall, part.wall_conaffinity, 0)
+            scene.model.geom_rgba[geoms, 3] = np.where(wall, 1.0, 0.0)
+            mujoco.mj_step1(scene.model, data)
+        self.episode_step[ids] = 0
+        self.wall_on[ids] = p["wall"]
+        self.push_force[ids] = p["force"]
+
+    def reset(self, pushes: dict[str, np.ndarray] | None = None, noise: bool = True) -> np.ndarray:
+        """Start new episodes for every agent; returns observations (N, obs_dim)."""
+        self.reset_agents(np.arange(self.n), pushes, noise)
+        self.state = self._read_after_reset(np.ones(self.n, dtype=bool))
+        return self.observe()
+
+    def _read_after_reset(self, reset: np.ndarray) -> dict[str, np.ndarray]:
+        state = self._read()
+        self._push_history(state, fill=reset)
+        self.heading0[reset] = state["heading"][reset]
+        self.prev_feet = getattr(self, "prev_feet", state["foot_pos"].copy())
+        self.prev_feet[reset] = state["foot_pos"][reset]
+        return state
+
+    # ----- stepping ----------------------------------------------------------------------------
+    def targets(self, actions: np.ndarray) -> np.ndarray:
+        sk = self.sk
+        low, high = sk.joint_range.T
+        raw = sk.neutral_qpos[7:] + np.clip(actions, -1.0, 1.0) * self.config.action_scale * sk.action_scale
+        return np.clip(raw, low, high)
+
+    def step(self, actions: np.ndarray):
+        """Apply normalised actions (N, J); returns ``obs, rewards (N, 2), terminated, truncated, info``.
+
+        ``info``: ``disc_windows`` (N, 5, F) of the step just taken (before any reset), ``final_obs`` (N,
+        obs_dim) the observation before the reset (meaningful where truncated), and per-agent measures
+        (``com``, ``com_velocity``, ``kinetic_energy``, ``sliding_m``, ``heading_dev``, ``fallen``)."""
+        targets = self.targets(np.asarray(actions, dtype=float))
+        for part in self.parts:
+            part.sim.set_targets(targets[part.ids])
+        if self.pool is None:
+            self.parts[0].sim.control_step()
+        else:
+            list(self.pool.map(lambda part: part.sim.control_step(), self.parts))
+        state = self._read()
+        self._push_history(state)
+        self.episode_step += 1
+        rewards, measures = self._rewards(state)
+        self.prev_feet = state["foot_pos"].copy()
+        fallen = measures["fallen"]
+        truncated = (self.episode_step >= self.max_steps) & ~fallen
+        obs = self.observe()
+        info = {"disc_windows": self.disc_windows(), "final_obs": obs, **measures,
+                "push_force": self.push_force.copy(), "wall": self.wall_on.copy()}
+        done = fallen | truncated
+        pushed = self.push_force > 0
+        self._finished["fell"] += int((fallen & pushed).sum())
+        self._finished["survived"] += int((truncated & pushed).sum())
+        if self.auto_reset and done.any():
+            self.reset_agents(np.flatnonzero(done))
+            state = self._read_after_reset(done)
+            obs = self.observe()
+        self.state = state
+        return obs, rewards, fallen, truncated, info
+
+    def _rewards(self, s: dict[str, np.ndarray]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        rc = self.config.rewards
+        bos = R.support_centre(s["sole_centres"], s["foot_contact"])
+        balance = R.r_balance(s["com"], R.com_target(bos, self.rest_height), s["cop"], R.cop_target(
+            s["com"], self.mass * s["com_vel"], s["ang_mom"], s["fz"], self.mass, rc), s["cop_valid"])
+        sliding = _sliding(self.prev_feet, s["foot_pos"], s["foot_contact"], s["prev_contact"])
+        internal = R.internal_kinetic_energy(s["kinetic_energy"], self.mass, s["com_vel"])
+        quality = R.r_quality(sliding, s["heading"], self.heading0, internal, rc)
+        fallen = (s["head_height"] < FALL_HEAD_HEIGHT_M) | s["nonfoot_ground"]
+        heading_dev = np.abs(np.angle(np.exp(1j * (s["heading"] - self.heading0))))
+        measures = {"com": s["com"] - np.c_[self.origin, np.zeros(self.n)], "com_velocity": s["com_vel"],
+                    "kinetic_energy": s["kinetic_energy"], "sliding_m": sliding, "heading_dev": heading_dev,
+                    "fallen": fallen, "balance": balance, "quality": quality}
+        return np.stack([balance, quality], axis=1).astype(np.float32), measures
+
+    # ----- curriculum --------------------------------------------------------------------------
+    def update_curriculum(self) -> float:
+        """Raise F_max if the pushed episodes finished since the last call survived often enough; returns
+        their survival rate (NaN if none finished)."""
+        fell, ok = self._finished["fell"], self._finished["survived"]
+        self._finished = {"fell": 0, "survived": 0}
+        if fell + ok == 0:
+            return float("nan")
+        rate = ok / (fell + ok)
+        cfg = self.config
+        if rate >= cfg.curriculum_threshold:
+            self.force_max = min(self.force_max + cfg.curriculum_step_N, cfg.curriculum_final_N)
+        return rate
+
+    # ----- exact checkpointing -----------------------------------------------------------------
+    def get_state(self) -> dict:
+        sims = []
+        for part in self.parts:
+            d, m, pu = part.sim.scene.data, part.sim.scene.model, part.sim.pushes
+            sims.append({"qpos": d.qpos.copy(), "qvel": d.qvel.copy(), "ctrl": d.ctrl.copy(), "time": d.time,
+                         "act": d.act.copy(), "qacc_warmstart": d.qacc_warmstart.copy(),
+                         "xfrc": d.xfrc_applied.copy(), "impulse": part.sim.applied_impulse.copy(),
+                         "push": [pu.angle_deg.copy(), pu.force_N.copy(), pu.onset_s.copy(), pu.duration_s.copy()],
+                         "contype": m.geom_contype.copy(), "conaffinity": m.geom_conaffinity.copy(),
+                         "rgba": m.geom_rgba.copy()})
+        keep = ("force_max", "episode_step", "heading0", "wall_on", "push_force", "_finished", "hist_pos",
+                "hist_rot", "hist_lin", "hist_ang", "prev_feet", "state")
+        return {"sims": sims, "rng": self.rng.bit_generator.state,
+                **{k: _copy(getattr(self, k)) for k in keep}}
+
+    def set_state(self, state: dict) -> None:
+        for part, s in zip(self.parts, state["sims"]):
+            d, m, pu = part.sim.scene.data, part.sim.scene.model, part.sim.pushes
+            d.qpos[:], d.qvel[:], d.ctrl[:], d.act[:] = s["qpos"], s["qvel"], s["ctrl"], s["act"]
+            d.time = s["time"]
+            d.qacc_warmstart[:], d.xfrc_applied[:] = s["qacc_warmstart"], s["xfrc"]
+            part.sim.applied_impulse[:] = s["impulse"]
+            for arr, value in zip((pu.angle_deg, pu.force_N, pu.onset_s, pu.duration_s), s["push"]):
+                arr[:] = value
+            m.geom_contype[:], m.geom_conaffinity[:], m.geom_rgba[:] = s["contype"], s["conaffinity"], s["rgba"]
+            # Recompute the step-1 quantities and this state's contacts (forces of the saved step are lost;
+            # nothing reads them before the next step).
+            mujoco.mj_forward(m, d)
+            mujoco.mj_step1(m, d)
+            from pushstep.physics.contacts import contact_table
+            part.sim.last_contacts = contact_table(part.sim.scene)
+        self.rng.bit_generator.state = state["rng"]
+        for k, v in state.items():
+            if k not in ("sims", "rng"):
+                setattr(self, k, _copy(v))
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown()
+
+
+def _copy(value):
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, dict):
+        return {k: _copy(v) for k, v in value.items()}
+    return value
+
+
+def _sliding(prev_feet: np.ndarray, feet: np.ndarray, contact: np.ndarray, prev_contact: np.ndarray) -> np.ndarray:
+    travel = np.linalg.norm(feet[..., :2] - prev_feet[..., :2], axis=-1)
+    return np.sum(travel * (contact & prev_contact), axis=-1)
+
+
+def _rest_com_height() -> float:
+    from pushstep.body.skeleton import load_humanoid_model
+    model = load_humanoid_model()
+    data = mujoco.MjData(model)
+    data.qpos[:] = skeleton().neutral_qpos
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    return float(data.subtree_com[1, 2])
+
+
+def _read_scene(sim: Simulation, feet: list[int]) -> dict[str, np.ndarray]:
+    scene, data, model, index = sim.scene, sim.scene.data, sim.scene.model, sim.scene.index
+    n = scene.n_agents
+    bodies = index.body
+    rot = data.xmat[bodies].reshape(n, -1, 3, 3)
+    omega, v = body_velocities(data.cvel[bodies], data.xipos[bodies], data.subtree_com[index.root_body][:, None, :])
+    contacts = sim.last_contacts
+    foot_contact = np.zeros((n, 2), dtype=bool)
+    nonfoot = np.zeros(n, dtype=bool)
+    cop = np.zeros((n, 3))
+    fz = np.zeros(n)
+    if contacts is not None and contacts.count:
+        on_floor = (contacts.geom == scene.floor_geom).any(axis=1)
+        agent = contacts.agent.max(axis=1)
+        local_body = np.where(contacts.agent[:, 0] >= 0, contacts.body[:, 0], contacts.body[:, 1])
+        is_left, is_right = local_body == feet[0], local_body == feet[1]
+        rows = on_floor & (agent >= 0) & (is_left | is_right) & (contacts.normal_force > 1e-6)
+        cop, fz = centre_of_pressure(contacts.position[rows], contacts.normal_force[rows], agent[rows], n)
+        foot_contact[agent[rows], is_right[rows].astype(int)] = True
+        nonfoot[agent[on_floor & (agent >= 0) & ~(is_left | is_right)]] = True
+    soles = np.stack([data.site_xpos[index.site[name]] for name in SOLE_SITES], axis=1)  # (n, 8, 3)
+    sole_centres = np.stack([soles[:, :4, :2].mean(axis=1), soles[:, 4:, :2].mean(axis=1)], axis=1)
+    energy = kinetic_energy(model.body_mass[bodies], model.body_inertia[bodies], v, omega,
+                            data.ximat[bodies].reshape(n, -1, 3, 3))
+    prev_contact = getattr(sim, "_prev_foot_contact", foot_contact)
+    sim._prev_foot_contact = foot_contact
+    return {"pos": data.xpos[bodies].copy(), "rot": rot.copy(), "lin_vel": v, "ang_vel": omega,
+            "com": data.sensordata[index.sensor_com].copy(), "com_vel": data.sensordata[index.sensor_linvel].copy(),
+            "ang_mom": data.sensordata[index.sensor_angmom].copy(), "cop": cop, "cop_valid": fz > 1e-6, "fz": fz,
+            "foot_contact": foot_contact, "prev_contact": prev_contact, "nonfoot_ground": nonfoot,
+            "sole_centres": sole_centres, "foot_pos": data.xpos[bodies[:, feet]].copy(),
+            "kinetic_energy": energy, "heading": yaw_of(rot[:, 0]),
+            "head_height": data.site_xpos[index.site["head_top"], 2].copy()}

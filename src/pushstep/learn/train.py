@@ -1,0 +1,427 @@
+"""Stage-1 pretraining (paper section 3.2): ICCGAN discriminator + multi-critic PPO on the push env.
+
+Reward columns (critic heads): imitation (r_imit + 1) / 2, balance, quality; Eq. 1's weights combine
+their standardised advantages. One process: physics runs in the env's scene threads while torch waits,
+then torch runs with ``torch_threads`` while the physics threads sleep, so the two never fight for cores.
+
+Run: ``python -m pushstep.learn.train --config configs/pretrain.toml --out runs/pretrain [--resume]``.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from pushstep.learn.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint, set_rng_states
+from pushstep.learn.discriminator import Discriminator, DiscriminatorConfig
+from pushstep.learn.envs import DISC_FRAMES, EnvConfig, PushRecoveryEnv
+from pushstep.learn.features import reference_windows, sway_clips
+from pushstep.learn.nets import Actor, ActorConfig, CriticConfig, MultiCritic
+from pushstep.learn.ppo import PPOBatch, PPOConfig, PPOUpdater
+from pushstep.learn.rewards import WEIGHTS
+from pushstep.learn.trials import grid, run_trials
+
+COLUMNS = ("imitation", "balance", "quality")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything a pretraining run depends on (one TOML file; sections env, ppo, actor, critic, disc)."""
+
+    seed: int = 0
+    """Seeds torch, numpy and the environment."""
+    total_samples: int = 40_000_000
+    """Sample budget: training stops after this many environment steps."""
+    steps_per_iter: int = 32
+    """Control steps per environment per iteration (samples per iteration = steps_per_iter * n_envs)."""
+    torch_threads: int = 2
+    """Torch intra-op threads (the physics threads are idle while torch runs)."""
+    checkpoint_minutes: float = 5.0
+    """Wall-clock interval between checkpoints (one is also written at the end)."""
+    probe_every_iters: int = 25
+    """Iterations between evaluations of the fixed probe set (deterministic policy)."""
+    probe_angles_deg: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0)
+    """Push directions of the probe set."""
+    probe_forces_N: tuple[float, ...] = (100.0, 200.0)
+    """Push magnitudes of the probe set."""
+    probe_duration_s: float = 1.0
+    """Push duration of the probe set."""
+    motions_dir: str = ""
+    """Folder of reference clips (``*.npz``, pushstep.motion format); "" = the packaged dataset. Where no clip
+    is found, synthetic quiet-stance sway clips stand in (logged as such)."""
+    disc_lr: float = 5e-5
+    """Discriminator Adam learning rate."""
+    disc_minibatch: int = 256
+    """Real and fake windows per discriminator step."""
+    disc_updates_per_iter: int = 4
+    """Discriminator steps per iteration."""
+    reward_weights: tuple[float, float, float] = WEIGHTS
+    """Eq. 1 weights (imitation, balance, quality)."""
+    env: EnvConfig = field(default_factory=EnvConfig)
+    """The training environment."""
+    ppo: PPOConfig = field(default_factory=lambda: PPOConfig(epochs=3, minibatch_size=512, actor_lr=1e-4,
+                                                             gamma=0.97))
+    """PPO hyper-parameters (gamma 0.97: a fall shows ~1 s after the push; 0.95 looks ~0.7 s ahead)."""
+    actor: ActorConfig = field(default_factory=lambda: ActorConfig(hidden=(256, 256), init_std=0.03))
+    """Policy network."""
+    critic: CriticConfig = field(default_factory=lambda: CriticConfig(hidden=(256, 256)))
+    """Multi-critic value network."""
+    disc: DiscriminatorConfig = field(default_factory=lambda: DiscriminatorConfig(hidden=(256, 128)))
+    """Discriminator network."""
+
+    @property
+    def samples_per_iter(self) -> int:
+        return self.steps_per_iter * self.env.n_envs
+
+
+# ----- config files ---------------------------------------------------------------------------------
+def _replace_nested(default: Any, values: dict[str, Any], where: str) -> Any:
+    kwargs: dict[str, Any] = {}
+    names = {f.name for f in dataclasses.fields(default)}
+    unknown = set(values) - names
+    if unknown:
+        raise ValueError(f"config [{where}]: unknown keys {sorted(unknown)}")
+    for name, value in values.items():
+        current = getattr(default, name)
+        if dataclasses.is_dataclass(current):
+            kwargs[name] = _replace_nested(current, value, f"{where}.{name}")
+        else:
+            kwargs[name] = tuple(value) if isinstance(value, list) else value
+    try:
+        return dataclasses.replace(default, **kwargs)
+    except TypeError as exc:
+        raise ValueError(f"config [{where}]: {exc}") from None
+
+
+def config_from_dict(values: dict[str, Any]) -> TrainConfig:
+    return _replace_nested(TrainConfig(), values, "root")
+
+
+def load_config(path: str | Path | None) -> TrainConfig:
+    """Read a TOML config; missing keys keep their defaults, unknown keys are an error."""
+    if path is None:
+        return TrainConfig()
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"config: {path} does not exist")
+    try:
+        values = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"config: {path}: {exc}") from None
+    return config_from_dict(values)
+
+
+def config_to_toml(config: Any) -> str:
+    """The resolved config as TOML (scalars and lists first, then one table per nested config)."""
+    def render(value: Any) -> str:
+        if isinstance(value, bool):
+            return "true" if value else "false"
+        if isinstance(value, (tuple, list)):
+            return "[" + ", ".join(render(v) for v in value) + "]"
+        if isinstance(value, str):
+            return json.dumps(value)
+        if value is None:
+            raise ValueError("TOML has no null")
+        return repr(value)
+
+    lines: list[str] = []
+
+    def emit(obj: Any, section: str) -> None:
+        nested = []
+        if section:
+            lines.append(f"\n[{section}]")
+        for f in dataclasses.fields(obj):
+            value = getattr(obj, f.name)
+            if dataclasses.is_dataclass(value):
+                nested.append((f.name, value))
+            elif value is not None:
+                lines.append(f"{f.name} = {render(value)}")
+        for name, value in nested:
+            emit(value, f"{section}.{name}" if section else name)
+
+    emit(config, "")
+    return "\n".join(lines).lstrip() + "\n"
+
+
+# ----- reference motions ------------------------------------------------------------------------------
+def load_reference(config: TrainConfig) -> tuple[np.ndarray, str]:
+    """(M, 5, F) real windows and a description of their source."""
+    from importlib import resources
+
+    folder = Path(config.motions_dir) if config.motions_dir else Path(str(resources.files("pushstep"))) / "data" / "motions"
+    paths = sorted(folder.glob("*.npz")) if folder.is_dir() else []
+    hz = config.env.control_hz
+    if paths:
+        from pushstep.motion.clip import load_clip
+
+        clips = [load_clip(p) for p in paths]
+        return reference_windows([c.qpos for c in clips], [c.fps for c in clips], hz, DISC_FRAMES), \
+            f"{len(clips)} clips from {folder}"
+    clips = sway_clips()
+    return reference_windows(clips, [30.0] * len(clips), hz, DISC_FRAMES), \
+        f"synthetic sway ({len(clips)} clips; no *.npz in {folder})"
+
+
+# ----- the trainer ------------------------------------------------------------------------------------
+class Trainer:
+    """Owns env, networks, optimisers and counters; :meth:`iteration` runs one collect/update cycle."""
+
+    def __init__(self, config: TrainConfig):
+        self.config = cfg = config
+        torch.set_num_threads(cfg.torch_threads)
+        torch.set_flush_denormal(True)
+        torch.manual_seed(cfg.seed)
+        np.random.seed(cfg.seed)
+        self.env = PushRecoveryEnv(cfg.env, seed=cfg.seed)
+        self.actor = Actor(self.env.obs_dim, self.env.act_dim, cfg.actor)
+        self.critic = MultiCritic(self.env.obs_dim, len(COLUMNS), cfg.critic)
+        self.real, self.reference_source = load_reference(cfg)
+        self.disc = Discriminator(self.real.shape[-1], DISC_FRAMES, cfg.disc)
+        self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=cfg.disc_lr)
+        self.ppo = PPOUpdater(self.actor, self.critic, cfg.reward_weights, cfg.ppo)
+        self.obs = self.env.reset()
+        self.iteration_count = 0
+        self.samples = 0
+        self.wall_s = 0.0
+        self.history: list[dict[str, float]] = []
+
+    # -- state ----------------------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        return {"actor": self.actor.state_dict(), "critic": self.critic.state_dict(), "disc": self.disc.state_dict(),
+                "actor_opt": self.ppo.actor_optimizer.state_dict(), "critic_opt": self.ppo.critic_optimizer.state_dict(),
+                "disc_opt": self.disc_opt.state_dict(), "env": self.env.get_state(), "obs": self.obs.copy(),
+                "iteration": self.iteration_count, "samples": self.samples, "wall_s": self.wall_s,
+                "history": list(self.history), "config": dataclasses.asdict(self.config),
+                "config_toml": config_to_toml(self.config), "obs_dim": self.env.obs_dim, "act_dim": self.env.act_dim}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.disc.load_state_dict(state["disc"])
+        self.ppo.actor_optimizer.load_state_dict(state["actor_opt"])
+        self.ppo.critic_optimizer.load_state_dict(state["critic_opt"])
+        self.disc_opt.load_state_dict(state["disc_opt"])
+        self.env.set_state(state["env"])
+        self.obs = state["obs"].copy()
+        self.iteration_count, self.samples, self.wall_s = state["iteration"], state["samples"], state["wall_s"]
+        self.history = list(state["history"])
+
+    # -- one iteration --------------------------------------------------------------------------------
+    def iteration(self) -> dict[str, float]:
+        cfg, env = self.config, self.env
+        steps, n = cfg.steps_per_iter, env.n
+        t0 = time.perf_counter()
+        obs_buf = np.empty((steps + 1, n, env.obs_dim), np.float32)
+        act_buf = np.empty((steps, n, env.act_dim), np.float32)
+        rew = np.zeros((steps, n, len(COLUMNS)), np.float32)
+        fell = np.zeros((steps, n), bool)
+        cut = np.zeros((steps, n), bool)
+        fake = np.empty((steps, n) + self.real.shape[1:], np.float32)
+        final: list[tuple[int, np.ndarray, np.ndarray]] = []
+        physics_s = 0.0
+        for t in range(steps):
+            obs_buf[t] = self.obs
+            with torch.no_grad():
+                action = self.actor.distribution(torch.from_numpy(self.obs)).sample()
+            act_buf[t] = action.numpy()
+            p0 = time.perf_counter()
+            self.obs, r, fell[t], cut[t], info = env.step(act_buf[t])
+            physics_s += time.perf_counter() - p0
+            rew[t, :, 1:] = r
+            fake[t] = info["disc_windows"]
+            if cut[t].any():
+                ids = np.flatnonzero(cut[t])
+                final.append((t, ids, info["final_obs"][ids]))
+        obs_buf[steps] = self.obs
+        collect_s = time.perf_counter() - t0
+
+        u0 = time.perf_counter()
+        obs_t = torch.from_numpy(obs_buf)
+        flat_obs = obs_t[:steps].reshape(steps * n, -1)
+        self.actor.obs_norm.update(flat_obs)
+        self.critic.obs_norm.update(flat_obs)
+        fake_t = torch.from_numpy(fake.reshape((steps * n,) + self.real.shape[1:]))
+        r_imit = self.disc.reward(fake_t)
+        rew[..., 0] = (0.5 * (r_imit + 1.0)).reshape(steps, n).numpy()
+        rew_t = torch.from_numpy(rew)
+        act_t = torch.from_numpy(act_buf).reshape(steps * n, -1)
+        with torch.no_grad():
+            values = self.critic.value(obs_t.reshape((steps + 1) * n, -1)).reshape(steps + 1, n, -1)
+            at_timeout = torch.zeros_like(rew_t)
+            for t, ids, o in final:
+                at_timeout[t, torch.from_numpy(ids)] = self.critic.value(torch.from_numpy(o))
+            logp = self.actor.distribution(flat_obs).log_prob(act_t).sum(-1)
+        adv, ret = self.ppo.advantages(rew_t, values, torch.from_numpy(fell), torch.from_numpy(cut), at_timeout)
+        stats = self.ppo.update(PPOBatch(obs=flat_obs, actions=act_t, logp=logp, advantages=adv.reshape(steps * n, -1),
+                                         returns=ret.reshape(steps * n, -1)))
+        disc_stats = self._update_disc(fake_t)
+        update_s = time.perf_counter() - u0
+
+        survival = env.update_curriculum()
+        self.iteration_count += 1
+        self.samples += steps * n
+        elapsed = time.perf_counter() - t0
+        self.wall_s += elapsed
+        out = {f"reward/{c}": float(rew[..., k].mean()) for k, c in enumerate(COLUMNS)}
+        out.update({"reward/total": float((rew * np.asarray(cfg.reward_weights, np.float32)).sum(-1).mean()),
+                    "episode/fall_rate_per_step": float(fell.mean()), "curriculum/force_max_N": env.force_max,
+                    "curriculum/survival": survival, "perf/samples_per_s": steps * n / elapsed,
+                    "perf/physics_fraction": physics_s / elapsed, "perf/update_fraction": update_s / elapsed,
+                    "perf/collect_fraction": collect_s / elapsed, "ppo/std": float(self.actor.log_std(
+                        torch.zeros(1, cfg.actor.hidden[-1])).exp().mean())})
+        out.update({f"ppo/{k}": v for k, v in stats.items() if not k.startswith("value_loss_")})
+        out.update({f"disc/{k}": v for k, v in disc_stats.items()})
+        return out
+
+    def _update_disc(self, fake: torch.Tensor) -> dict[str, float]:
+        cfg = self.config
+        real_all = torch.from_numpy(self.real)
+        totals: dict[str, float] = {}
+        for _ in range(cfg.disc_updates_per_iter):
+            real = real_all[torch.randint(len(real_all), (cfg.disc_minibatch,))]
+            fk = fake[torch.randint(len(fake), (cfg.disc_minibatch,))]
+            self.disc.update_normalizer(real, fk)
+            loss, stats = self.disc.loss(real, fk)
+            self.disc_opt.zero_grad(set_to_none=True)
+            loss.backward()
+            self.disc_opt.step()
+            for k, v in stats.items():
+                totals[k] = totals.get(k, 0.0) + v / cfg.disc_updates_per_iter
+        return totals
+
+    def policy_fn(self, deterministic: bool = True):
+        def act(obs: np.ndarray) -> np.ndarray:
+            with torch.no_grad():
+                dist = self.actor.distribution(torch.from_numpy(obs))
+                return (dist.mean if deterministic else dist.sample()).numpy()
+        return act
+
+    def probe(self) -> dict[str, float]:
+        cfg = self.config
+        angles, forces, durations = grid(cfg.probe_angles_deg, cfg.probe_forces_N, (cfg.probe_duration_s,))
+        res = run_trials(self.policy_fn(), angles, forces, durations, cfg.env, seconds=4.0, seed=cfg.seed)
+        out = {"probe/success_rate": float(res.success.mean())}
+        for f in cfg.probe_forces_N:
+            out[f"probe/success_{f:g}N"] = float(res.success[res.force_N == f].mean())
+        out["probe/heading_dev_deg"] = float(res.heading_dev_deg.mean())
+        out["probe/foot_sliding_cm"] = float(res.foot_sliding_cm.mean())
+        return out
+
+
+def policy_payload(trainer: Trainer) -> dict[str, Any]:
+    """What evaluation needs to rebuild the actor: its state, sizes and config."""
+    return {"actor": trainer.actor.state_dict(), "actor_config": dataclasses.asdict(trainer.config.actor),
+            "obs_dim": trainer.env.obs_dim, "act_dim": trainer.env.act_dim, "samples": trainer.samples,
+            "wall_s": trainer.wall_s, "env_config": dataclasses.asdict(trainer.config.env),
+            "config_toml": config_to_toml(trainer.config)}
+
+
+def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = False,
+                   stop_after_iterations: int | None = None, progress: bool = True) -> dict[str, Any]:
+    """Train (or continue) a run in ``out_dir``; returns the final summary. ``stop_after_iterations`` ends the
+    process early as if killed right after a checkpoint (for tests)."""
+    from torch.utils.tensorboard import SummaryWriter
+    from tqdm import tqdm
+
+    from pushstep.io.atomic import atomic_write, write_json
+
+    out = Path(out_dir)
+    ckpt_path = out / CHECKPOINT_NAME
+    if ckpt_path.exists() and not resume:
+        raise ValueError(f"{ckpt_path} exists: pass --resume to continue it, or choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    trainer = Trainer(config)
+    if resume and ckpt_path.exists():
+        state = load_checkpoint(ckpt_path)
+        saved = config_from_dict_safe(state["config"])
+        if saved != config:
+            print(f"note: config differs from the checkpoint's; using the checkpoint's", file=sys.stderr)
+            trainer = Trainer(saved)
+            config = saved
+        trainer.load_state_dict(state)
+        set_rng_states(state["rng"])
+        print(f"resuming from {ckpt_path} (iteration {trainer.iteration_count}, {trainer.samples} samples)", flush=True)
+    elif resume:
+        print(f"no checkpoint in {out}; starting a new run", flush=True)
+    atomic_write(out / "config.toml", lambda tmp: Path(tmp).write_text(config_to_toml(config)))
+    writer = SummaryWriter(str(out / "tb"), purge_step=trainer.samples if trainer.samples else None)
+    if trainer.iteration_count == 0:
+        writer.add_text("reference_motions", trainer.reference_source)
+    print(f"reference motions: {trainer.reference_source}", flush=True)
+
+    def checkpoint() -> None:
+        save_checkpoint(ckpt_path, trainer.state_dict())
+        save_checkpoint(out / "policy.pt", policy_payload(trainer))
+        write_json(out / "history.json", trainer.history)
+
+    bar = tqdm(total=config.total_samples, initial=trainer.samples, unit="sample", unit_scale=True,
+               disable=not progress, dynamic_ncols=True, mininterval=5.0)
+    last_ckpt = time.monotonic()
+    ran = 0
+    try:
+        while trainer.samples < config.total_samples:
+            stats = trainer.iteration()
+            if trainer.iteration_count % config.probe_every_iters == 0:
+                p0 = time.perf_counter()
+                stats.update(trainer.probe())
+                trainer.wall_s += time.perf_counter() - p0
+            stats["samples"] = trainer.samples
+            stats["wall_h"] = trainer.wall_s / 3600.0
+            for key, value in stats.items():
+                if isinstance(value, float) and math.isfinite(value):
+                    writer.add_scalar(key, value, trainer.samples)
+            if "probe/success_rate" in stats:
+                trainer.history.append({k: stats[k] for k in ("samples", "wall_h", "probe/success_rate",
+                                                              "curriculum/force_max_N", "reward/total")})
+                bar.write(f"iter {trainer.iteration_count} samples {trainer.samples} probe success "
+                          f"{stats['probe/success_rate']:.3f} F_max {trainer.env.force_max:g} N")
+            bar.update(config.samples_per_iter)
+            bar.set_postfix(sps=f"{stats['perf/samples_per_s']:.0f}", F=f"{trainer.env.force_max:g}",
+                            r=f"{stats['reward/total']:.3f}", refresh=False)
+            ran += 1
+            if time.monotonic() - last_ckpt >= 60.0 * config.checkpoint_minutes:
+                checkpoint()
+                last_ckpt = time.monotonic()
+            if stop_after_iterations is not None and ran >= stop_after_iterations:
+                break
+        checkpoint()
+    finally:
+        bar.close()
+        writer.close()
+        trainer.env.close()
+    return {"iterations": trainer.iteration_count, "samples": trainer.samples, "wall_s": trainer.wall_s,
+            "history": trainer.history}
+
+
+def config_from_dict_safe(values: dict[str, Any]) -> TrainConfig:
+    """Rebuild a config from ``dataclasses.asdict`` output (lists/tuples normalised)."""
+    return config_from_dict(values)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m pushstep.learn.train", description=__doc__.splitlines()[0])
+    parser.add_argument("--config", default=None)
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--resume", action="store_true")
+    args = parser.parse_args(argv)
+    try:
+        train_pretrain(load_config(args.config), args.out, resume=args.resume)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

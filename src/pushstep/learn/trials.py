@@ -1,0 +1,78 @@
+"""Batched push trials: every (angle, force, duration) combination is one agent of one batched env.
+
+Used by the trainer's probe set and by ``pushstep eval pretrain``; the policy is any function from
+observations (N, obs_dim) to actions (N, J).
+"""
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from pushstep.learn.envs import EnvConfig, PushRecoveryEnv
+
+Policy = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class TrialResults:
+    """Outcome of N trials (arrays over trials)."""
+
+    angle_deg: np.ndarray
+    force_N: np.ndarray
+    duration_s: np.ndarray
+    success: np.ndarray
+    """(N,) no fall until the end of the trial."""
+    heading_dev_deg: np.ndarray
+    """(N,) absolute heading change from the start at the end of the trial (or at the fall)."""
+    foot_sliding_cm: np.ndarray
+    """(N,) total horizontal travel of feet while they stayed on the ground."""
+    kinetic_energy_J: np.ndarray
+    """(N,) sum over control frames (30 Hz) of the total kinetic energy, from push onset to the end."""
+    com: np.ndarray
+    """(T, N, 3) CoM relative to the agent's start position, per control step."""
+    com_velocity: np.ndarray
+    """(T, N, 3) CoM velocity."""
+
+
+def grid(angles: Sequence[float], forces: Sequence[float], durations: Sequence[float]) -> tuple[np.ndarray, ...]:
+    combos = np.array(list(itertools.product(angles, forces, durations)), dtype=float).reshape(-1, 3)
+    return combos[:, 0], combos[:, 1], combos[:, 2]
+
+
+def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations: np.ndarray,
+               env_config: EnvConfig | None = None, onset_s: float = 1.0, seconds: float = 6.0, seed: int = 0,
+               wall: bool = False, noise: bool = False,
+               on_step: Callable[[PushRecoveryEnv], None] | None = None) -> TrialResults:
+    """Run all trials at once (one agent per trial, no auto-reset) and measure them."""
+    n = len(forces)
+    base = env_config or EnvConfig()
+    scenes = 2 if n % 2 == 0 and n >= 2 else 1
+    cfg = replace(base, n_envs=n, n_scenes=scenes, episode_s=seconds + 1.0)
+    env = PushRecoveryEnv(cfg, seed=seed, auto_reset=False)
+    pushes = {"angle": np.asarray(angles, float), "force": np.asarray(forces, float),
+              "duration": np.asarray(durations, float), "onset": np.full(n, onset_s), "wall": np.full(n, wall)}
+    try:
+        obs = env.reset(pushes, noise=noise)
+        steps = int(round(seconds * cfg.control_hz))
+        alive = np.ones(n, dtype=bool)
+        heading = np.zeros(n)
+        sliding = np.zeros(n)
+        energy = np.zeros(n)
+        com, vel = np.zeros((steps, n, 3)), np.zeros((steps, n, 3))
+        for t in range(steps):
+            obs, _, fallen, _, info = env.step(policy(obs))
+            alive &= ~fallen
+            heading = np.where(alive, info["heading_dev"], heading)
+            sliding += np.where(alive, info["sliding_m"], 0.0)
+            if (t + 1) / cfg.control_hz >= onset_s:
+                energy += np.where(alive, info["kinetic_energy"], 0.0)
+            com[t], vel[t] = info["com"], info["com_velocity"]
+            if on_step is not None:
+                on_step(env)
+    finally:
+        env.close()
+    return TrialResults(np.asarray(angles, float), np.asarray(forces, float), np.asarray(durations, float), alive,
+                        np.rad2deg(heading), 100.0 * sliding, energy, com, vel)
