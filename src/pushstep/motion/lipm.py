@@ -48,6 +48,9 @@ class BalanceConfig:
     """Earliest lift-off after push onset (humans need >= ~0.3 s to start a step)."""
     swing_s: float = 0.37
     """Swing duration of a recovery step."""
+    lateral_swing_s: float = 0.27
+    """Swing duration of a purely sideways recovery step (quick side-steps; blended by the push's
+    sideways component)."""
     closing_swing_s: float = 0.43
     """Swing duration of the closing step that brings the feet together."""
     xcom_offset_m: float = 0.05
@@ -206,10 +209,14 @@ class _Pendulum:
     def xcom(self) -> np.ndarray:
         return self.x + self.v / self.cfg.omega0
 
-    def update(self, force: np.ndarray, target: np.ndarray, hull: np.ndarray, react: bool, dt: float) -> None:
+    def update(self, force: np.ndarray, target: np.ndarray, hull: np.ndarray, react: bool, dt: float,
+               jump: bool = False) -> None:
         cfg, w = self.cfg, self.cfg.omega0
         command = self.xcom + cfg.capture_gain * (self.xcom - target) if react else target
-        self.p = project(self.p + (command - self.p) * (dt / cfg.cop_lag_s), hull)
+        # At touchdown the CoP moves under the landing foot at once (weight acceptance); within a
+        # support phase it follows its command with the ankle's lag.
+        rate = 1.0 if jump else dt / cfg.cop_lag_s
+        self.p = project(self.p + (command - self.p) * rate, hull)
         self.a = w * w * (self.x - self.p) + force / cfg.mass_kg
         self.v = self.v + self.a * dt
         self.x = self.x + self.v * dt
@@ -262,7 +269,7 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
         along = xi @ d + cfg.xcom_offset_m
         # Across the push the foot keeps its lane unless the XCoM drifted out of it in single support.
         lane, drift = step.start @ n, xi @ n
-        across = drift + float(np.clip(lane - drift, -cfg.xcom_offset_lateral_m, cfg.xcom_offset_lateral_m))
+        across = drift + math.copysign(min(abs(drift - lane), cfg.xcom_offset_lateral_m), drift - lane)
         goal = along * d + across * n
         side = 1.0 if step.foot == 0 else -1.0  # left foot stays left of the right foot
         gap = side * (goal[1] - feet[stance, 1])
@@ -280,6 +287,7 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
 
     for i in range(max_samples):
         t = i * dt
+        landed = False
         if pending is not None and phase.startswith("pre") and i >= int(round(pending.t_lift * cfg.sample_hz)):
             if pending.kind == "recovery":
                 pending.end = place_recovery(pending, i)
@@ -288,6 +296,7 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
             phase = "swing"
         if phase == "swing" and i >= int(round(pending.t_land * cfg.sample_hz)):
             feet[pending.foot] = pending.end
+            landed = True
             if pending.kind == "closing":
                 pending.xcom_at_land = body.xcom.copy()
             steps.append(pending)
@@ -312,7 +321,8 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
             else:
                 foot = preferred_foot
             lift_time = max(t + cfg.preswing_s, onset_s + cfg.step_onset_min_s)
-            pending = start_step(foot, int(math.ceil(lift_time * cfg.sample_hz - 1e-9)), "recovery", cfg.swing_s)
+            swing = cfg.swing_s + (cfg.lateral_swing_s - cfg.swing_s) * abs(lateral)
+            pending = start_step(foot, int(math.ceil(lift_time * cfg.sample_hz - 1e-9)), "recovery", swing)
             ctrl_contact = (1 - foot,)
             phase = "pre_recovery"
         if phase == "settle":
@@ -334,7 +344,7 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
         if phase in ("stand", "final") and i >= end_sample and i % per_frame == 0:
             log["acc"].append(body.a.copy())
             break
-        body.update(force_at(t), target, hull_of(ctrl_contact, cfg.cop_margin_m), react, dt)
+        body.update(force_at(t), target, hull_of(ctrl_contact, cfg.cop_margin_m), react, dt, jump=landed)
         log["acc"].append(body.a.copy())
     n = len(log["com"])
     return BalanceTrajectory(t=np.arange(n) * dt, com=np.array(log["com"]), com_vel=np.array(log["vel"]),
