@@ -134,6 +134,8 @@ def load_clip(path: str | os.PathLike) -> Clip:
     """Read and validate a clip; any problem is a one-line ValueError naming the file and the problem."""
     path = Path(path)
     where = path.name
+    if path.exists() and not zipfile.is_zipfile(path):
+        raise ValueError(f"{where}: not a readable .npz file (not a zip archive)")
     try:
         with np.load(path, allow_pickle=False) as archive:
             missing = [k for k in _ARRAY_KEYS if k not in archive.files]

@@ -42,13 +42,19 @@ class BalanceConfig:
     """The CoP stays this far inside the sole edges."""
     capture_gain: float = 1.0
     """k in p* = xi + k (xi - c): how fast the XCoM is driven back to the target c."""
-    preswing_s: float = 0.10
+    toe_margin_m: float = 0.07
+    """The CoP stays this far behind the toe tips (the toes bear little load: the functional base of
+    support ends near the metatarsal heads)."""
+    step_trigger_margin_m: float = 0.0
+    """A step is decided once the XCoM is this far outside the functional base of support (where the
+    CoP can be)."""
+    preswing_s: float = 0.05
     """Minimum weight-shift time between the step decision and lift-off."""
     step_onset_min_s: float = 0.30
     """Earliest lift-off after push onset (humans need >= ~0.3 s to start a step)."""
-    swing_s: float = 0.37
+    swing_s: float = 0.33
     """Swing duration of a recovery step."""
-    lateral_swing_s: float = 0.27
+    lateral_swing_s: float = 0.20
     """Swing duration of a purely sideways recovery step (quick side-steps; blended by the push's
     sideways component)."""
     closing_swing_s: float = 0.43
@@ -59,17 +65,21 @@ class BalanceConfig:
     """Across the push, the sole centre lands this far beyond the XCoM when the XCoM left the foot's lane."""
     max_step_m: float = 0.85
     """Largest displacement of a stepping foot."""
-    max_width_m: float = 0.62
+    max_width_m: float = 0.70
     """Largest lateral distance between the two sole centres."""
+    max_reach_m: float = 0.55
+    """Largest horizontal distance from a hip to its landing sole centre (leg length ~0.93 m)."""
+    hip_half_width_m: float = 0.09
+    """Lateral offset of each hip from the CoM."""
     min_width_m: float = 0.13
     """Smallest lateral distance between the two sole centres (feet must not overlap)."""
     stance_width_m: float = 0.18
     """Lateral distance between the sole centres in quiet stance."""
     max_recovery_steps: int = 2
     """Recovery steps allowed before the closing step."""
-    settle_xcom_m: float = 0.03
+    settle_xcom_m: float = 0.06
     """Before the closing step the XCoM must be this close to the leading foot's target."""
-    settle_min_s: float = 0.20
+    settle_min_s: float = 0.10
     """Minimum double-support time after a recovery step."""
     settle_max_s: float = 1.0
     """Give up waiting for the XCoM to settle after this long and close anyway."""
@@ -134,9 +144,11 @@ class BalanceTrajectory:
     """(2, 2) sole centres in quiet stance before the push."""
 
 
-def foot_corners(centre: np.ndarray, shrink: float = 0.0) -> np.ndarray:
-    hx, hy = FOOT_HALF_LENGTH - shrink, FOOT_HALF_WIDTH - shrink
-    return np.asarray(centre) + np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+def foot_corners(centre: np.ndarray, shrink: float = 0.0, toe_shrink: float | None = None) -> np.ndarray:
+    """Corners of a sole (facing +x) shrunk by ``shrink``, and at the toes by ``toe_shrink``."""
+    front = FOOT_HALF_LENGTH - (shrink if toe_shrink is None else toe_shrink)
+    back, hy = -(FOOT_HALF_LENGTH - shrink), FOOT_HALF_WIDTH - shrink
+    return np.asarray(centre) + np.array([[front, hy], [back, hy], [back, -hy], [front, -hy]])
 
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
@@ -177,8 +189,9 @@ def project(point: np.ndarray, hull: np.ndarray) -> np.ndarray:
     return cand[np.argmin(np.linalg.norm(cand - point, axis=1))]
 
 
-def support_hull(feet: np.ndarray, contact: tuple[int, ...], shrink: float = 0.0) -> np.ndarray:
-    return convex_hull(np.concatenate([foot_corners(feet[i], shrink) for i in contact]))
+def support_hull(feet: np.ndarray, contact: tuple[int, ...], shrink: float = 0.0,
+                 toe_shrink: float | None = None) -> np.ndarray:
+    return convex_hull(np.concatenate([foot_corners(feet[i], shrink, toe_shrink) for i in contact]))
 
 
 def push_profile(t: np.ndarray, onset: float, duration: float, ramp: float = 0.05) -> np.ndarray:
@@ -248,8 +261,8 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
     def force_at(time: float) -> np.ndarray:
         return force_N * float(push_profile(time, onset_s, duration_s)) * d
 
-    def hull_of(ids: tuple[int, ...], shrink: float) -> np.ndarray:
-        return support_hull(feet, ids, shrink)
+    def hull_of(ids: tuple[int, ...]) -> np.ndarray:
+        return support_hull(feet, ids, cfg.cop_margin_m, cfg.toe_margin_m)
 
     def start_step(foot: int, i: int, kind: str, swing: float) -> Step:
         t_lift = frame_ceil(i * dt) * dt
@@ -260,7 +273,7 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
         # Look ahead through the single-support phase to the XCoM at touchdown.
         ghost = body.copy()
         stance = 1 - step.foot
-        ghost_hull = hull_of((stance,), cfg.cop_margin_m)
+        ghost_hull = hull_of((stance,))
         for j in range(i, int(round(step.t_land * cfg.sample_hz))):
             ghost.update(force_at(j * dt), target, ghost_hull, True, dt)
         xi = ghost.xcom
@@ -279,6 +292,11 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
                 goal[0] = (along - d[1] * goal[1]) / d[0]
         if wall_x is not None:
             goal[0] = min(goal[0], wall_x - FOOT_HALF_LENGTH - 0.05)
+        # Leg reach: the sole must land within reach of its hip (CoM at touchdown + hip offset).
+        hip = ghost.x + np.array([0.0, side * cfg.hip_half_width_m])
+        gap_hip = goal - hip
+        if np.linalg.norm(gap_hip) > cfg.max_reach_m:
+            goal = hip + gap_hip * (cfg.max_reach_m / np.linalg.norm(gap_hip))
         delta = goal - step.start
         length = float(np.linalg.norm(delta))
         if length > cfg.max_step_m:
@@ -312,7 +330,7 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
                 end_sample = int(round(pending.t_land * cfg.sample_hz + cfg.final_hold_s * cfg.sample_hz))
             pending = None
         if phase in ("stand", "settle") and t >= onset_s and n_recovery < cfg.max_recovery_steps \
-                and signed_distance(body.xcom, hull_of(contact, 0.0)) > 0:
+                and signed_distance(body.xcom, hull_of(contact)) > cfg.step_trigger_margin_m:
             lateral = d[1]
             if n_recovery > 0:
                 foot = 1 - steps[-1].foot
@@ -323,7 +341,6 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
             lift_time = max(t + cfg.preswing_s, onset_s + cfg.step_onset_min_s)
             swing = cfg.swing_s + (cfg.lateral_swing_s - cfg.swing_s) * abs(lateral)
             pending = start_step(foot, int(math.ceil(lift_time * cfg.sample_hz - 1e-9)), "recovery", swing)
-            ctrl_contact = (1 - foot,)
             phase = "pre_recovery"
         if phase == "settle":
             waited = t - t_phase
@@ -336,6 +353,10 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
                 pending.end = feet[lead] + np.array([0.0, side * cfg.stance_width_m])
                 ctrl_contact = (lead,)
                 phase = "pre_closing"
+        if phase == "pre_recovery" and t >= pending.t_lift - cfg.preswing_s - 1e-9:
+            # Weight shifts onto the stance foot only just before lift-off: shifting early would
+            # speed the CoM away (the CoP leaves the side it is falling toward).
+            ctrl_contact = (1 - pending.foot,)
         react = t >= onset_s + cfg.reaction_delay_s
         log["com"].append(body.x.copy())
         log["vel"].append(body.v.copy())
@@ -344,7 +365,7 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
         if phase in ("stand", "final") and i >= end_sample and i % per_frame == 0:
             log["acc"].append(body.a.copy())
             break
-        body.update(force_at(t), target, hull_of(ctrl_contact, cfg.cop_margin_m), react, dt, jump=landed)
+        body.update(force_at(t), target, hull_of(ctrl_contact), react, dt, jump=landed)
         log["acc"].append(body.a.copy())
     n = len(log["com"])
     return BalanceTrajectory(t=np.arange(n) * dt, com=np.array(log["com"]), com_vel=np.array(log["vel"]),

@@ -1,0 +1,109 @@
+"""Generated push recovery: pendulum physics, step planning, and two full clips through the check."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pushstep.body.skeleton import skeleton
+from pushstep.motion.check import check_clip
+from pushstep.motion.lipm import BalanceConfig, push_profile, simulate_push
+from pushstep.motion.synth import SynthConfig, synthesize_clip
+
+FEET = np.array([[0.058, 0.09], [0.058, -0.09]])
+CFG = BalanceConfig()
+
+
+def _run(angle, force, duration=0.2):
+    return simulate_push(angle, force, duration, 0.5, CFG, FEET, preferred_foot=1)
+
+
+def test_push_profile_integrates_to_duration():
+    t = np.linspace(0, 2, 200001)
+    assert np.trapezoid(push_profile(t, 0.5, 0.2), t) == pytest.approx(0.2, abs=1e-5)
+
+
+def test_pendulum_obeys_newton_with_the_push():
+    tr = _run(0.0, 150.0)
+    # Sample i logs the state before its update; the update's CoP is the next sample's.
+    w2 = CFG.omega0 ** 2
+    acc = w2 * (tr.com[:-1] - tr.cop[1:]) + tr.force[:-1] / CFG.mass_kg
+    np.testing.assert_allclose(tr.com_acc[:-1], acc, atol=1e-9)
+    dv = np.diff(tr.com_vel, axis=0)
+    np.testing.assert_allclose(dv, tr.com_acc[:-1] / CFG.sample_hz, atol=1e-9)
+    # Momentum: the push impulse minus what the CoP offset took away.
+    dt = 1.0 / CFG.sample_hz
+    gravity_impulse = CFG.mass_kg * w2 * np.sum(tr.com[:-1] - tr.cop[1:], axis=0) * dt
+    push_impulse = np.sum(tr.force[:-1], axis=0) * dt
+    np.testing.assert_allclose(CFG.mass_kg * (tr.com_vel[-1] - tr.com_vel[0]), push_impulse + gravity_impulse,
+                               atol=1e-6)
+    assert push_impulse[0] == pytest.approx(150.0 * 0.2, rel=1e-3)
+
+
+def test_small_push_is_absorbed_without_a_step_and_settles():
+    tr = _run(0.0, 70.0)
+    assert tr.steps == []
+    assert np.linalg.norm(tr.com_vel[-1]) < 1e-3
+    # The ankle strategy moves the CoP forward while the push acts.
+    assert tr.cop[:, 0].max() > 0.1
+
+
+@pytest.mark.parametrize("angle", [0, 90, 135, 180, 270])
+def test_large_push_steps_beyond_the_xcom_after_300ms(angle):
+    tr = _run(angle, 200.0)
+    recovery = [s for s in tr.steps if s.kind == "recovery"]
+    assert 1 <= len(recovery) <= 2 and tr.steps[-1].kind == "closing"
+    d = np.array([math.cos(math.radians(angle)), math.sin(math.radians(angle))])
+    first = recovery[0]
+    assert first.t_lift - 0.5 >= CFG.step_onset_min_s - 1e-9
+    assert (first.end - first.xcom_at_land) @ d > 0.02
+    assert np.linalg.norm(tr.com_vel[-1]) < 0.01
+
+
+@pytest.mark.parametrize("angle", [0, 90, 180, 225])
+def test_step_length_grows_with_the_push(angle):
+    lengths = []
+    for force in (150.0, 175.0, 200.0):
+        steps = [s for s in _run(angle, force).steps if s.kind == "recovery"]
+        lengths.append(np.linalg.norm(steps[0].end - steps[0].start) if steps else 0.0)
+    assert lengths[0] > 0 and all(b > a for a, b in zip(lengths, lengths[1:]))
+
+
+@pytest.fixture(scope="module")
+def wall_clip():
+    return synthesize_clip(0.0, 200.0, True, SynthConfig(), seed=0)
+
+
+@pytest.fixture(scope="module")
+def back_clip():
+    return synthesize_clip(180.0, 150.0, False, SynthConfig(), seed=0)
+
+
+@pytest.mark.parametrize("name", ["wall_clip", "back_clip"])
+def test_clip_passes_the_physical_checks(request, name):
+    clip = request.getfixturevalue(name)
+    report = check_clip(clip)
+    assert report["max_foot_penetration_m"] <= 0.01
+    assert report["max_stance_foot_sliding_m"] <= 0.01
+    assert report["joint_limit_violations"] == 0
+    assert report["recovery_steps"] >= 1 and report["xcom_margin_m"] > 0
+    assert report["step_onset_after_push_s"] >= 0.3 - 1e-9
+    # Starts and ends in quiet stance.
+    vel = np.diff(clip.root_pos, axis=0) * clip.fps
+    assert np.abs(vel[:5]).max() < 1e-6 and np.abs(vel[-5:]).max() < 0.02
+
+
+def test_arms_rise_toward_the_wall_only_when_pushed_toward_it(wall_clip, back_clip):
+    sk = skeleton()
+    flex = sk.joint_index("left_shoulder_flex")
+    assert np.degrees(wall_clip.joint_angles[:, flex]).max() > 60
+    assert np.degrees(back_clip.joint_angles[:, flex]).max() < 45
+    assert np.degrees(wall_clip.joint_angles[-1, flex]) < 15  # lowered again by the end
+    assert wall_clip.meta.extra["arms_raised"] and not back_clip.meta.extra["arms_raised"]
+
+
+def test_generation_is_deterministic(back_clip):
+    again = synthesize_clip(180.0, 150.0, False, SynthConfig(), seed=0)
+    np.testing.assert_array_equal(again.qpos, back_clip.qpos)
+    assert back_clip.fps == 30.0 and back_clip.meta.duration_s == 0.2
