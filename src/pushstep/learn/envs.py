@@ -16,10 +16,11 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from pushstep.body.skeleton import SITE_NAMES, skeleton
+from pushstep.body.skeleton import SITE_NAMES, load_humanoid_model, skeleton
 from pushstep.learn import rewards as R
 from pushstep.learn.features import pose_windows
 from pushstep.learn.observations import LINK_FEATURES, observation, yaw_of
+from pushstep.physics.contacts import contact_table
 from pushstep.physics.measures import FALL_HEAD_HEIGHT_M, body_velocities, centre_of_pressure, kinetic_energy
 from pushstep.world.layouts import Layout
 from pushstep.world.props import Props, wall_ahead
@@ -30,6 +31,8 @@ from pushstep.world.sim import Simulation
 REWARD_NAMES = ("balance", "quality")
 OBS_FRAMES = 4
 DISC_FRAMES = 5
+HIDDEN_GROUP = 3
+"""Geom group of switched-off walls (not drawn: renderers show groups 0-2 by default)."""
 SOLE_SITES = tuple(n for n in SITE_NAMES if "_sole_" in n)
 
 
@@ -59,7 +62,7 @@ class EnvConfig:
     """Chance of an episode without a push (standing still must stay a good answer)."""
     episode_s: float = 4.5
     """Episode length; reaching it is a time-out (bootstrapped), not a terminal state."""
-    joint_noise_rad: float = 0.03
+    joint_noise_rad: float = 0.02
     """Standard deviation of the noise added to the initial joint angles."""
     curriculum_start_N: float = 40.0
     """Initial maximum push force. While the curriculum runs, forces are uniform in [lo, F_max] with lo
@@ -67,9 +70,13 @@ class EnvConfig:
     curriculum_final_N: float = 250.0
     """Last maximum force of the curriculum (beyond push_force_N[1], to generalise up to 240 N)."""
     curriculum_step_N: float = 10.0
-    """F_max increment each time the survival rate of pushed episodes reaches the threshold."""
-    curriculum_threshold: float = 0.8
-    """Survival rate of the episodes finished since the last check that raises F_max."""
+    """Change of F_max per curriculum decision."""
+    curriculum_threshold: float = 0.75
+    """Survival rate of the last ``curriculum_episodes`` pushed episodes that raises F_max by one step."""
+    curriculum_lower: float = 0.4
+    """Survival rate below which F_max goes back one step (not below curriculum_start_N)."""
+    curriculum_episodes: int = 100
+    """Pushed episodes a curriculum decision needs (fewer made F_max ratchet up on noise)."""
     action_scale: float = 1.0
     """Targets are neutral pose + action * scale * half joint range (clipped to the range): action 0 holds
     the neutral stance."""
@@ -152,12 +159,16 @@ class PushRecoveryEnv:
         self.hist_rot = np.zeros((self.n, h, self.n_bodies, 3, 3))
         self.hist_lin = np.zeros((self.n, h, self.n_bodies, 3))
         self.hist_ang = np.zeros((self.n, h, self.n_bodies, 3))
+        self.prev_feet = np.zeros((self.n, 2, 3))
+        """Foot positions of the previous control step (for sliding)."""
+        self.prev_contact = np.zeros((self.n, 2), dtype=bool)
+        """Foot contacts of the previous control step."""
         self.state: dict[str, np.ndarray] = {}
 
     # ----- reading the simulation ---------------------------------------------------------------
     def _read(self) -> dict[str, np.ndarray]:
         """Everything observations and rewards need, for all agents (current state, last step's contacts)."""
-        parts = [_read_scene(p.sim, self._feet) for p in self.parts]
+        parts = [read_scene(p.sim, self._feet) for p in self.parts]
         return {k: np.concatenate([d[k] for d in parts]) for k in parts[0]}
 
     def _push_history(self, state: dict[str, np.ndarray], fill: np.ndarray | None = None) -> None:
@@ -223,7 +234,7 @@ class PushRecoveryEnv:
             geoms = part.wall_geoms[local]
             scene.model.geom_contype[geoms] = np.where(wall, part.wall_contype, 0)
             scene.model.geom_conaffinity[geoms] = np.where(wall, part.wall_conaffinity, 0)
-            scene.model.geom_rgba[geoms, 3] = np.where(wall, 1.0, 0.0)
+            scene.model.geom_group[geoms] = np.where(wall, 0, HIDDEN_GROUP)
             mujoco.mj_step1(scene.model, data)
         self.episode_step[ids] = 0
         self.wall_on[ids] = p["wall"]
@@ -239,16 +250,13 @@ class PushRecoveryEnv:
         state = self._read()
         self._push_history(state, fill=reset)
         self.heading0[reset] = state["heading"][reset]
-        self.prev_feet = getattr(self, "prev_feet", state["foot_pos"].copy())
         self.prev_feet[reset] = state["foot_pos"][reset]
+        self.prev_contact[reset] = state["foot_contact"][reset]
         return state
 
     # ----- stepping ----------------------------------------------------------------------------
     def targets(self, actions: np.ndarray) -> np.ndarray:
-        sk = self.sk
-        low, high = sk.joint_range.T
-        raw = sk.neutral_qpos[7:] + np.clip(actions, -1.0, 1.0) * self.config.action_scale * sk.action_scale
-        return np.clip(raw, low, high)
+        return targets_from_actions(actions, self.config.action_scale)
 
     def step(self, actions: np.ndarray):
         """Apply normalised actions (N, J); returns ``obs, rewards (N, 2), terminated, truncated, info``.
@@ -268,6 +276,7 @@ class PushRecoveryEnv:
         self.episode_step += 1
         rewards, measures = self._rewards(state)
         self.prev_feet = state["foot_pos"].copy()
+        self.prev_contact = state["foot_contact"].copy()
         fallen = measures["fallen"]
         truncated = (self.episode_step >= self.max_steps) & ~fallen
         obs = self.observe()
@@ -289,7 +298,7 @@ class PushRecoveryEnv:
         bos = R.support_centre(s["sole_centres"], s["foot_contact"])
         balance = R.r_balance(s["com"], R.com_target(bos, self.rest_height), s["cop"], R.cop_target(
             s["com"], self.mass * s["com_vel"], s["ang_mom"], s["fz"], self.mass, rc), s["cop_valid"])
-        sliding = _sliding(self.prev_feet, s["foot_pos"], s["foot_contact"], s["prev_contact"])
+        sliding = _sliding(self.prev_feet, s["foot_pos"], s["foot_contact"], self.prev_contact)
         internal = R.internal_kinetic_energy(s["kinetic_energy"], self.mass, s["com_vel"])
         quality = R.r_quality(sliding, s["heading"], self.heading0, internal, rc)
         fallen = (s["head_height"] < FALL_HEAD_HEIGHT_M) | s["nonfoot_ground"]
@@ -301,16 +310,20 @@ class PushRecoveryEnv:
 
     # ----- curriculum --------------------------------------------------------------------------
     def update_curriculum(self) -> float:
-        """Raise F_max if the pushed episodes finished since the last call survived often enough; returns
-        their survival rate (NaN if none finished)."""
+        """Once ``curriculum_episodes`` pushed episodes have finished, move F_max one step up (survival >=
+        threshold) or down (survival < lower) and start counting again. Returns the survival rate of the
+        episodes counted so far (NaN if none)."""
+        cfg = self.config
         fell, ok = self._finished["fell"], self._finished["survived"]
-        self._finished = {"fell": 0, "survived": 0}
         if fell + ok == 0:
             return float("nan")
         rate = ok / (fell + ok)
-        cfg = self.config
-        if rate >= cfg.curriculum_threshold:
-            self.force_max = min(self.force_max + cfg.curriculum_step_N, cfg.curriculum_final_N)
+        if fell + ok >= cfg.curriculum_episodes:
+            if rate >= cfg.curriculum_threshold:
+                self.force_max = min(self.force_max + cfg.curriculum_step_N, cfg.curriculum_final_N)
+            elif rate < cfg.curriculum_lower:
+                self.force_max = max(self.force_max - cfg.curriculum_step_N, cfg.curriculum_start_N)
+            self._finished = {"fell": 0, "survived": 0}
         return rate
 
     # ----- exact checkpointing -----------------------------------------------------------------
@@ -323,9 +336,9 @@ class PushRecoveryEnv:
                          "xfrc": d.xfrc_applied.copy(), "impulse": part.sim.applied_impulse.copy(),
                          "push": [pu.angle_deg.copy(), pu.force_N.copy(), pu.onset_s.copy(), pu.duration_s.copy()],
                          "contype": m.geom_contype.copy(), "conaffinity": m.geom_conaffinity.copy(),
-                         "rgba": m.geom_rgba.copy()})
+                         "group": m.geom_group.copy()})
         keep = ("force_max", "episode_step", "heading0", "wall_on", "push_force", "_finished", "hist_pos",
-                "hist_rot", "hist_lin", "hist_ang", "prev_feet", "state")
+                "hist_rot", "hist_lin", "hist_ang", "prev_feet", "prev_contact", "state")
         return {"sims": sims, "rng": self.rng.bit_generator.state,
                 **{k: _copy(getattr(self, k)) for k in keep}}
 
@@ -338,12 +351,12 @@ class PushRecoveryEnv:
             part.sim.applied_impulse[:] = s["impulse"]
             for arr, value in zip((pu.angle_deg, pu.force_N, pu.onset_s, pu.duration_s), s["push"]):
                 arr[:] = value
-            m.geom_contype[:], m.geom_conaffinity[:], m.geom_rgba[:] = s["contype"], s["conaffinity"], s["rgba"]
+            m.geom_contype[:], m.geom_conaffinity[:] = s["contype"], s["conaffinity"]
+            m.geom_group[:] = s["group"] if "group" in s else np.where(s["rgba"][:, 3] == 0, HIDDEN_GROUP, m.geom_group)
             # Recompute the step-1 quantities and this state's contacts (forces of the saved step are lost;
             # nothing reads them before the next step).
             mujoco.mj_forward(m, d)
             mujoco.mj_step1(m, d)
-            from pushstep.physics.contacts import contact_table
             part.sim.last_contacts = contact_table(part.sim.scene)
         self.rng.bit_generator.state = state["rng"]
         for k, v in state.items():
@@ -353,6 +366,13 @@ class PushRecoveryEnv:
     def close(self) -> None:
         if self.pool is not None:
             self.pool.shutdown()
+
+
+def targets_from_actions(actions: np.ndarray, action_scale: float = 1.0) -> np.ndarray:
+    """PD targets (..., J): neutral pose + clip(action, -1, 1) * scale * half joint range, clipped to the range."""
+    sk = skeleton()
+    low, high = sk.joint_range.T
+    return np.clip(sk.neutral_qpos[7:] + np.clip(actions, -1.0, 1.0) * action_scale * sk.action_scale, low, high)
 
 
 def _copy(value):
@@ -369,7 +389,6 @@ def _sliding(prev_feet: np.ndarray, feet: np.ndarray, contact: np.ndarray, prev_
 
 
 def _rest_com_height() -> float:
-    from pushstep.body.skeleton import load_humanoid_model
     model = load_humanoid_model()
     data = mujoco.MjData(model)
     data.qpos[:] = skeleton().neutral_qpos
@@ -378,7 +397,9 @@ def _rest_com_height() -> float:
     return float(data.subtree_com[1, 2])
 
 
-def _read_scene(sim: Simulation, feet: list[int]) -> dict[str, np.ndarray]:
+def read_scene(sim: Simulation, feet: list[int]) -> dict[str, np.ndarray]:
+    """Link states, CoM, momenta, foot contacts and CoP of every agent of one simulation (current state,
+    contacts of its last physics step)."""
     scene, data, model, index = sim.scene, sim.scene.data, sim.scene.model, sim.scene.index
     n = scene.n_agents
     bodies = index.body
@@ -402,12 +423,10 @@ def _read_scene(sim: Simulation, feet: list[int]) -> dict[str, np.ndarray]:
     sole_centres = np.stack([soles[:, :4, :2].mean(axis=1), soles[:, 4:, :2].mean(axis=1)], axis=1)
     energy = kinetic_energy(model.body_mass[bodies], model.body_inertia[bodies], v, omega,
                             data.ximat[bodies].reshape(n, -1, 3, 3))
-    prev_contact = getattr(sim, "_prev_foot_contact", foot_contact)
-    sim._prev_foot_contact = foot_contact
     return {"pos": data.xpos[bodies].copy(), "rot": rot.copy(), "lin_vel": v, "ang_vel": omega,
             "com": data.sensordata[index.sensor_com].copy(), "com_vel": data.sensordata[index.sensor_linvel].copy(),
             "ang_mom": data.sensordata[index.sensor_angmom].copy(), "cop": cop, "cop_valid": fz > 1e-6, "fz": fz,
-            "foot_contact": foot_contact, "prev_contact": prev_contact, "nonfoot_ground": nonfoot,
+            "foot_contact": foot_contact, "nonfoot_ground": nonfoot,
             "sole_centres": sole_centres, "foot_pos": data.xpos[bodies[:, feet]].copy(),
             "kinetic_energy": energy, "heading": yaw_of(rot[:, 0]),
             "head_height": data.site_xpos[index.site["head_top"], 2].copy()}

@@ -9,14 +9,15 @@ Run: ``python -m pushstep.learn.train --config configs/pretrain.toml --out runs/
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import json
 import math
 import sys
 import time
 import tomllib
-import typing
 from dataclasses import dataclass, field
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +34,10 @@ from pushstep.learn.rewards import WEIGHTS
 from pushstep.learn.trials import grid, run_trials
 
 COLUMNS = ("imitation", "balance", "quality")
+RESUME_MAY_CHANGE = ("total_samples", "checkpoint_minutes", "probe_every_iters", "torch_threads", "disc_lr",
+                     "overlap_update")
+"""Config keys a resumed run may change (the budget, bookkeeping and the discriminator's learning rate, which
+is the knob for a discriminator that wins too fast); any other change is refused."""
 
 
 @dataclass(frozen=True)
@@ -41,11 +46,11 @@ class TrainConfig:
 
     seed: int = 0
     """Seeds torch, numpy and the environment."""
-    total_samples: int = 40_000_000
+    total_samples: int = 60_000_000
     """Sample budget: training stops after this many environment steps."""
     steps_per_iter: int = 32
     """Control steps per environment per iteration (samples per iteration = steps_per_iter * n_envs)."""
-    torch_threads: int = 2
+    torch_threads: int = 1
     """Torch intra-op threads (the physics threads are idle while torch runs)."""
     checkpoint_minutes: float = 5.0
     """Wall-clock interval between checkpoints (one is also written at the end)."""
@@ -60,20 +65,27 @@ class TrainConfig:
     motions_dir: str = ""
     """Folder of reference clips (``*.npz``, pushstep.motion format); "" = the packaged dataset. Where no clip
     is found, synthetic quiet-stance sway clips stand in (logged as such)."""
-    disc_lr: float = 5e-5
+    disc_lr: float = 1e-5
     """Discriminator Adam learning rate."""
     disc_minibatch: int = 256
     """Real and fake windows per discriminator step."""
-    disc_updates_per_iter: int = 4
+    disc_updates_per_iter: int = 2
     """Discriminator steps per iteration."""
     reward_weights: tuple[float, float, float] = WEIGHTS
     """Eq. 1 weights (imitation, balance, quality)."""
+    overlap_update: bool = True
+    """Collect the next batch in a background thread while the networks update on this one (the data is then
+    one update old). False: collect, then update."""
+    fall_reward: float = -1.0
+    """Reward of every column on the step that ends in a fall (as ICCGAN). Without it a column whose reward
+    is ~0 for the policy (the imitation term once the discriminator wins) carries no survival signal, yet its
+    standardised advantage keeps 60% of the weight."""
     env: EnvConfig = field(default_factory=EnvConfig)
     """The training environment."""
-    ppo: PPOConfig = field(default_factory=lambda: PPOConfig(epochs=3, minibatch_size=512, actor_lr=1e-4,
-                                                             gamma=0.97))
+    ppo: PPOConfig = field(default_factory=lambda: PPOConfig(
+        epochs=3, minibatch_size=512, actor_lr=1e-5, critic_lr=3e-4, actor_lr_min=1e-6, gamma=0.97))
     """PPO hyper-parameters (gamma 0.97: a fall shows ~1 s after the push; 0.95 looks ~0.7 s ahead)."""
-    actor: ActorConfig = field(default_factory=lambda: ActorConfig(hidden=(256, 256), init_std=0.03))
+    actor: ActorConfig = field(default_factory=lambda: ActorConfig(hidden=(256, 256), init_std=0.03, max_std=0.3))
     """Policy network."""
     critic: CriticConfig = field(default_factory=lambda: CriticConfig(hidden=(256, 256)))
     """Multi-critic value network."""
@@ -174,6 +186,34 @@ def load_reference(config: TrainConfig) -> tuple[np.ndarray, str]:
 
 
 # ----- the trainer ------------------------------------------------------------------------------------
+@dataclass
+class Rollout:
+    """One batch of experience (T steps x N envs); the imitation column of ``rewards`` is filled by the learner."""
+
+    obs: np.ndarray
+    """(T + 1, N, obs_dim) observations; the last one follows the last step."""
+    actions: np.ndarray
+    """(T, N, act_dim) actions taken."""
+    rewards: np.ndarray
+    """(T, N, 3) reward columns (imitation, balance, quality)."""
+    fell: np.ndarray
+    """(T, N) the step ended in a fall."""
+    cut: np.ndarray
+    """(T, N) the step ended in a time-out."""
+    fake: np.ndarray
+    """(T, N, 5, F) discriminator windows of the policy's motion."""
+    final: list = field(default_factory=list)
+    """(t, env ids, pre-reset observations) of the time-outs, for bootstrapping."""
+    physics_s: float = 0.0
+    """Seconds spent in env.step."""
+    collect_s: float = 0.0
+    """Seconds the collection took."""
+    survival: float = float("nan")
+    """Survival rate of the pushed episodes that ended during the collection."""
+    force_max: float = 0.0
+    """Curriculum maximum force after the collection."""
+
+
 class Trainer:
     """Owns env, networks, optimisers and counters; :meth:`iteration` runs one collect/update cycle."""
 
@@ -191,6 +231,12 @@ class Trainer:
         self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=cfg.disc_lr)
         self.ppo = PPOUpdater(self.actor, self.critic, cfg.reward_weights, cfg.ppo)
         self.obs = self.env.reset()
+        self.action_gen = torch.Generator().manual_seed(cfg.seed + 1)
+        self.behaviour = copy.deepcopy(self.actor)
+        self._pool = ThreadPoolExecutor(1)
+        self._future: Future | None = None
+        self.pending: Rollout | None = None
+        self._last_done: float | None = None
         self.iteration_count = 0
         self.samples = 0
         self.wall_s = 0.0
@@ -203,7 +249,15 @@ class Trainer:
                 "disc_opt": self.disc_opt.state_dict(), "env": self.env.get_state(), "obs": self.obs.copy(),
                 "iteration": self.iteration_count, "samples": self.samples, "wall_s": self.wall_s,
                 "history": list(self.history), "config": dataclasses.asdict(self.config),
-                "config_toml": config_to_toml(self.config), "obs_dim": self.env.obs_dim, "act_dim": self.env.act_dim}
+                "config_toml": config_to_toml(self.config), "obs_dim": self.env.obs_dim, "act_dim": self.env.act_dim,
+                "reference_source": self.reference_source, "reference_digest": self.reference_digest(),
+                "action_gen": self.action_gen.get_state(),
+                "pending": None if self.pending is None else dataclasses.asdict(self.pending)}
+
+    def reference_digest(self) -> str:
+        import hashlib
+
+        return hashlib.sha1(self.real.tobytes()).hexdigest()
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.actor.load_state_dict(state["actor"])
@@ -212,77 +266,122 @@ class Trainer:
         self.ppo.actor_optimizer.load_state_dict(state["actor_opt"])
         self.ppo.critic_optimizer.load_state_dict(state["critic_opt"])
         self.disc_opt.load_state_dict(state["disc_opt"])
+        for group in self.disc_opt.param_groups:
+            group["lr"] = self.config.disc_lr
         self.env.set_state(state["env"])
         self.obs = state["obs"].copy()
         self.iteration_count, self.samples, self.wall_s = state["iteration"], state["samples"], state["wall_s"]
         self.history = list(state["history"])
+        if "action_gen" in state:
+            self.action_gen.set_state(state["action_gen"])
+        self.pending = Rollout(**state["pending"]) if state.get("pending") is not None else None
 
     # -- one iteration --------------------------------------------------------------------------------
-    def iteration(self) -> dict[str, float]:
+    def _collect(self, policy: Actor) -> Rollout:
+        """``steps_per_iter`` env steps with ``policy``; touches only the env, ``self.obs`` and the action
+        generator, so it can run in a background thread while the networks update."""
         cfg, env = self.config, self.env
         steps, n = cfg.steps_per_iter, env.n
         t0 = time.perf_counter()
-        obs_buf = np.empty((steps + 1, n, env.obs_dim), np.float32)
-        act_buf = np.empty((steps, n, env.act_dim), np.float32)
-        rew = np.zeros((steps, n, len(COLUMNS)), np.float32)
-        fell = np.zeros((steps, n), bool)
-        cut = np.zeros((steps, n), bool)
-        fake = np.empty((steps, n) + self.real.shape[1:], np.float32)
-        final: list[tuple[int, np.ndarray, np.ndarray]] = []
-        physics_s = 0.0
+        ro = Rollout(obs=np.empty((steps + 1, n, env.obs_dim), np.float32),
+                     actions=np.empty((steps, n, env.act_dim), np.float32),
+                     rewards=np.zeros((steps, n, len(COLUMNS)), np.float32), fell=np.zeros((steps, n), bool),
+                     cut=np.zeros((steps, n), bool), fake=np.empty((steps, n) + self.real.shape[1:], np.float32))
         for t in range(steps):
-            obs_buf[t] = self.obs
+            ro.obs[t] = self.obs
             with torch.no_grad():
-                action = self.actor.distribution(torch.from_numpy(self.obs)).sample()
-            act_buf[t] = action.numpy()
+                dist = policy.distribution(torch.from_numpy(self.obs))
+                noise = torch.randn(dist.mean.shape, generator=self.action_gen)
+                ro.actions[t] = (dist.mean + dist.stddev * noise).numpy()
             p0 = time.perf_counter()
-            self.obs, r, fell[t], cut[t], info = env.step(act_buf[t])
-            physics_s += time.perf_counter() - p0
-            rew[t, :, 1:] = r
-            fake[t] = info["disc_windows"]
-            if cut[t].any():
-                ids = np.flatnonzero(cut[t])
-                final.append((t, ids, info["final_obs"][ids]))
-        obs_buf[steps] = self.obs
-        collect_s = time.perf_counter() - t0
+            self.obs, r, ro.fell[t], ro.cut[t], info = env.step(ro.actions[t])
+            ro.physics_s += time.perf_counter() - p0
+            ro.rewards[t, :, 1:] = r
+            ro.fake[t] = info["disc_windows"]
+            if ro.cut[t].any():
+                ids = np.flatnonzero(ro.cut[t])
+                ro.final.append((t, ids, info["final_obs"][ids]))
+        ro.obs[steps] = self.obs
+        ro.survival = env.update_curriculum()
+        ro.force_max = env.force_max
+        ro.collect_s = time.perf_counter() - t0
+        return ro
 
+    def _learn(self, ro: Rollout) -> dict[str, float]:
+        cfg = self.config
+        steps, n = ro.fell.shape
         u0 = time.perf_counter()
-        obs_t = torch.from_numpy(obs_buf)
+        rew = ro.rewards.copy()
+        obs_t = torch.from_numpy(ro.obs)
         flat_obs = obs_t[:steps].reshape(steps * n, -1)
         self.actor.obs_norm.update(flat_obs)
         self.critic.obs_norm.update(flat_obs)
-        fake_t = torch.from_numpy(fake.reshape((steps * n,) + self.real.shape[1:]))
+        fake_t = torch.from_numpy(ro.fake.reshape((steps * n,) + self.real.shape[1:]))
         r_imit = self.disc.reward(fake_t)
         rew[..., 0] = (0.5 * (r_imit + 1.0)).reshape(steps, n).numpy()
+        raw_mean = rew.mean(axis=(0, 1))
+        rew[ro.fell] = cfg.fall_reward
         rew_t = torch.from_numpy(rew)
-        act_t = torch.from_numpy(act_buf).reshape(steps * n, -1)
+        act_t = torch.from_numpy(ro.actions).reshape(steps * n, -1)
         with torch.no_grad():
             values = self.critic.value(obs_t.reshape((steps + 1) * n, -1)).reshape(steps + 1, n, -1)
             at_timeout = torch.zeros_like(rew_t)
-            for t, ids, o in final:
+            for t, ids, o in ro.final:
                 at_timeout[t, torch.from_numpy(ids)] = self.critic.value(torch.from_numpy(o))
+            # Old log-probabilities under the current policy and normaliser (with overlap the data is one
+            # update old; PPO's clipping then bounds the step from the current policy).
             logp = self.actor.distribution(flat_obs).log_prob(act_t).sum(-1)
-        adv, ret = self.ppo.advantages(rew_t, values, torch.from_numpy(fell), torch.from_numpy(cut), at_timeout)
+        adv, ret = self.ppo.advantages(rew_t, values, torch.from_numpy(ro.fell), torch.from_numpy(ro.cut), at_timeout)
         stats = self.ppo.update(PPOBatch(obs=flat_obs, actions=act_t, logp=logp, advantages=adv.reshape(steps * n, -1),
                                          returns=ret.reshape(steps * n, -1)))
         disc_stats = self._update_disc(fake_t)
         update_s = time.perf_counter() - u0
 
-        survival = env.update_curriculum()
         self.iteration_count += 1
         self.samples += steps * n
-        elapsed = time.perf_counter() - t0
+        now = time.perf_counter()
+        elapsed = now - self._last_done if self._last_done is not None else ro.collect_s + update_s
+        self._last_done = now
         self.wall_s += elapsed
-        out = {f"reward/{c}": float(rew[..., k].mean()) for k, c in enumerate(COLUMNS)}
-        out.update({"reward/total": float((rew * np.asarray(cfg.reward_weights, np.float32)).sum(-1).mean()),
-                    "episode/fall_rate_per_step": float(fell.mean()), "curriculum/force_max_N": env.force_max,
-                    "curriculum/survival": survival, "perf/samples_per_s": steps * n / elapsed,
-                    "perf/physics_fraction": physics_s / elapsed, "perf/update_fraction": update_s / elapsed,
-                    "perf/collect_fraction": collect_s / elapsed, "ppo/std": float(self.actor.log_std(
-                        torch.zeros(1, cfg.actor.hidden[-1])).exp().mean())})
+        out = {f"reward/{c}": float(raw_mean[k]) for k, c in enumerate(COLUMNS)}
+        out.update({"reward/total": float((raw_mean * np.asarray(cfg.reward_weights, np.float32)).sum()),
+                    "episode/fall_rate_per_step": float(ro.fell.mean()), "curriculum/force_max_N": ro.force_max,
+                    "curriculum/survival": ro.survival, "perf/samples_per_s": steps * n / elapsed,
+                    "perf/physics_fraction": ro.physics_s / elapsed, "perf/update_fraction": update_s / elapsed,
+                    "perf/collect_fraction": ro.collect_s / elapsed, "ppo/std": self._mean_std()})
         out.update({f"ppo/{k}": v for k, v in stats.items() if not k.startswith("value_loss_")})
         out.update({f"disc/{k}": v for k, v in disc_stats.items()})
         return out
+
+    def iteration(self) -> dict[str, float]:
+        """Collect one batch and update on it. With ``overlap_update`` the next batch is collected (with the
+        policy before this update) in a background thread while the networks update: physics and torch
+        then run at the same time on the two cores."""
+        if not self.config.overlap_update:
+            return self._learn(self._collect(self.actor))
+        if self._future is not None:
+            self.pending, self._future = self._future.result(), None
+        if self.pending is None:
+            self._last_done = None
+            self.pending = self._collect(self.actor)
+        rollout, self.pending = self.pending, None
+        self.behaviour.load_state_dict(self.actor.state_dict())
+        self._future = self._pool.submit(self._collect, self.behaviour)
+        return self._learn(rollout)
+
+    def drain(self) -> None:
+        """Wait for a background collection, keeping its batch as ``pending`` (for a checkpoint)."""
+        if self._future is not None:
+            self.pending, self._future = self._future.result(), None
+
+    def close(self) -> None:
+        self.drain()
+        self._pool.shutdown()
+        self.env.close()
+
+    @torch.no_grad()
+    def _mean_std(self) -> float:
+        return float(self.actor.log_std(torch.zeros(1, self.config.actor.hidden[-1])).exp().mean())
 
     def _update_disc(self, fake: torch.Tensor) -> dict[str, float]:
         cfg = self.config
@@ -344,13 +443,15 @@ def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = Fals
     trainer = Trainer(config)
     if resume and ckpt_path.exists():
         state = load_checkpoint(ckpt_path)
-        saved = config_from_dict_safe(state["config"])
-        if saved != config:
-            print(f"note: config differs from the checkpoint's; using the checkpoint's", file=sys.stderr)
-            trainer = Trainer(saved)
-            config = saved
+        saved = config_from_dict(state["config"])
+        if dataclasses.replace(saved, **{k: getattr(config, k) for k in RESUME_MAY_CHANGE}) != config:
+            raise ValueError(f"config differs from {ckpt_path}'s beyond {', '.join(RESUME_MAY_CHANGE)}; "
+                             f"its config is in {out / 'config.toml'}")
         trainer.load_state_dict(state)
         set_rng_states(state["rng"])
+        if state.get("reference_digest", trainer.reference_digest()) != trainer.reference_digest():
+            print(f"note: the reference motions changed since the checkpoint (now {trainer.reference_source}); "
+                  "the discriminator continues on the new ones", flush=True)
         print(f"resuming from {ckpt_path} (iteration {trainer.iteration_count}, {trainer.samples} samples)", flush=True)
     elif resume:
         print(f"no checkpoint in {out}; starting a new run", flush=True)
@@ -361,6 +462,7 @@ def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = Fals
     print(f"reference motions: {trainer.reference_source}", flush=True)
 
     def checkpoint() -> None:
+        trainer.drain()
         save_checkpoint(ckpt_path, trainer.state_dict())
         save_checkpoint(out / "policy.pt", policy_payload(trainer))
         write_json(out / "history.json", trainer.history)
@@ -373,9 +475,7 @@ def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = Fals
         while trainer.samples < config.total_samples:
             stats = trainer.iteration()
             if trainer.iteration_count % config.probe_every_iters == 0:
-                p0 = time.perf_counter()
-                stats.update(trainer.probe())
-                trainer.wall_s += time.perf_counter() - p0
+                stats.update(trainer.probe())  # its time counts in the next iteration's wall time
             stats["samples"] = trainer.samples
             stats["wall_h"] = trainer.wall_s / 3600.0
             for key, value in stats.items():
@@ -399,14 +499,9 @@ def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = Fals
     finally:
         bar.close()
         writer.close()
-        trainer.env.close()
+        trainer.close()
     return {"iterations": trainer.iteration_count, "samples": trainer.samples, "wall_s": trainer.wall_s,
             "history": trainer.history}
-
-
-def config_from_dict_safe(values: dict[str, Any]) -> TrainConfig:
-    """Rebuild a config from ``dataclasses.asdict`` output (lists/tuples normalised)."""
-    return config_from_dict(values)
 
 
 def main(argv: list[str] | None = None) -> int:

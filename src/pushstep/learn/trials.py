@@ -35,6 +35,10 @@ class TrialResults:
     """(T, N, 3) CoM relative to the agent's start position, per control step."""
     com_velocity: np.ndarray
     """(T, N, 3) CoM velocity."""
+    fall_step: np.ndarray
+    """(N,) control step at which the agent fell, -1 where it did not."""
+    lift_offs: np.ndarray
+    """(N,) times a foot left the ground before the end or the fall (steps, and foot shuffles)."""
 
 
 def grid(angles: Sequence[float], forces: Sequence[float], durations: Sequence[float]) -> tuple[np.ndarray, ...]:
@@ -58,12 +62,19 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
         obs = env.reset(pushes, noise=noise)
         steps = int(round(seconds * cfg.control_hz))
         alive = np.ones(n, dtype=bool)
+        fall_step = np.full(n, -1)
+        lift_offs = np.zeros(n, dtype=int)
+        contact = env.state["foot_contact"].copy()
         heading = np.zeros(n)
         sliding = np.zeros(n)
         energy = np.zeros(n)
         com, vel = np.zeros((steps, n, 3)), np.zeros((steps, n, 3))
         for t in range(steps):
             obs, _, fallen, _, info = env.step(policy(obs))
+            fall_step[alive & fallen] = t
+            now = env.state["foot_contact"]
+            lift_offs += np.sum(contact & ~now, axis=1) * alive
+            contact = now.copy()
             alive &= ~fallen
             heading = np.where(alive, info["heading_dev"], heading)
             sliding += np.where(alive, info["sliding_m"], 0.0)
@@ -75,4 +86,4 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
     finally:
         env.close()
     return TrialResults(np.asarray(angles, float), np.asarray(forces, float), np.asarray(durations, float), alive,
-                        np.rad2deg(heading), 100.0 * sliding, energy, com, vel)
+                        np.rad2deg(heading), 100.0 * sliding, energy, com, vel, fall_step, lift_offs)

@@ -1,0 +1,52 @@
+"""``pushstep bench train``: end-to-end training throughput against raw physics on the same scenes."""
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pushstep.learn.train import TrainConfig, Trainer, load_config
+
+
+def raw_physics_samples_per_s(trainer: Trainer, steps: int) -> float:
+    """Agent control steps per second of the env's scenes stepped alone (same threads, no policy,
+    observations or rewards)."""
+    env = trainer.env
+    step = (lambda part: part.sim.control_step())
+    start = time.perf_counter()
+    for _ in range(steps):
+        if env.pool is None:
+            step(env.parts[0])
+        else:
+            list(env.pool.map(step, env.parts))
+    return env.n * steps / (time.perf_counter() - start)
+
+
+def bench_train(config: TrainConfig | str | Path | None = None, iterations: int = 6, warmup: int = 1) -> dict[str, Any]:
+    """Run ``warmup`` + ``iterations`` training iterations of ``config`` (default: configs/pretrain.toml's
+    defaults) and time them."""
+    cfg = config if isinstance(config, TrainConfig) else load_config(config)
+    if iterations < 1:
+        raise ValueError("bench: iterations must be at least 1")
+    trainer = Trainer(replace(cfg, probe_every_iters=10**9))
+    try:
+        for _ in range(warmup):
+            trainer.iteration()
+        stats = [trainer.iteration() for _ in range(iterations)]
+        samples = iterations * cfg.samples_per_iter
+        wall = sum(cfg.samples_per_iter / s["perf/samples_per_s"] for s in stats)  # time between updates
+        physics = float(np.mean([s["perf/physics_fraction"] for s in stats]))
+        update = float(np.mean([s["perf/update_fraction"] for s in stats]))
+        trainer.drain()
+        trainer.env.reset()
+        raw = raw_physics_samples_per_s(trainer, max(cfg.steps_per_iter, 30))
+    finally:
+        trainer.close()
+    end_to_end = samples / wall
+    return {"samples_per_s": end_to_end, "physics_fraction": physics, "update_fraction": update,
+            "raw_physics_samples_per_s": raw, "ratio_to_raw_physics": end_to_end / raw,
+            "n_envs": cfg.env.n_envs, "n_scenes": cfg.env.n_scenes, "torch_threads": cfg.torch_threads,
+            "samples_per_iter": cfg.samples_per_iter, "iterations": iterations}

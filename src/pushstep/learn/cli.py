@@ -1,0 +1,92 @@
+"""Argument parsers of ``pushstep train pretrain``, ``pushstep eval pretrain`` and ``pushstep bench train``.
+
+The lead's ``pushstep.cli`` wires them in: ``add_train_parser(subparsers)`` and ``add_eval_parser(subparsers)``
+add the ``train`` and ``eval`` command groups (each sets ``func``); ``bench_train(args)`` runs the benchmark
+for a ``bench train`` sub-command whose parser :func:`add_bench_train_arguments` fills. Every handler returns
+an exit code; a ValueError becomes exit 2 with a one-line message.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+
+
+def _guard(run: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
+    def wrapped(args: argparse.Namespace) -> int:
+        try:
+            return run(args)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+    return wrapped
+
+
+def _train_pretrain(args: argparse.Namespace) -> int:
+    from pushstep.learn.train import load_config, train_pretrain
+
+    train_pretrain(load_config(args.config), args.out, resume=args.resume)
+    return 0
+
+
+def add_train_parser(subparsers) -> argparse.ArgumentParser:
+    """``train pretrain [--config F] --out RUN_DIR [--resume]``."""
+    train = subparsers.add_parser("train", help="train policies")
+    sub = train.add_subparsers(dest="train_command", required=True)
+    pre = sub.add_parser("pretrain", help="stage 1: ICCGAN + multi-critic PPO push recovery")
+    pre.add_argument("--config", default=None, help="TOML config (default: built-in defaults; see configs/)")
+    pre.add_argument("--out", required=True, help="run directory (checkpoints, TensorBoard, config)")
+    pre.add_argument("--resume", action="store_true", help="continue from RUN_DIR/checkpoint.pt")
+    pre.set_defaults(func=_guard(_train_pretrain))
+    return train
+
+
+def _eval_pretrain(args: argparse.Namespace) -> int:
+    from pushstep.experiments.pretrain_eval import evaluate
+    from pushstep.io.atomic import write_json
+
+    result = evaluate(args.policy, seed=args.seed, angles=args.angles, forces=args.forces,
+                      durations=args.durations, out_dir=args.out)
+    write_json(args.json, result)
+    keys = ("trials", "success_rate", "success_rate_le_200N", "max_push_N", "heading_dev_deg", "foot_sliding_cm")
+    print(" ".join(f"{k}={result[k]:.4g}" if isinstance(result[k], float) else f"{k}={result[k]}" for k in keys))
+    return 0
+
+
+def add_eval_parser(subparsers) -> argparse.ArgumentParser:
+    """``eval pretrain [--policy P] [--seed S] [--angles ...] [--forces ...] [--durations ...] --json F [--out DIR]``."""
+    from pushstep.experiments.pretrain_eval import TABLE1_ANGLES, TABLE1_DURATIONS, TABLE1_FORCES
+
+    ev = subparsers.add_parser("eval", help="evaluate policies")
+    sub = ev.add_subparsers(dest="eval_command", required=True)
+    pre = sub.add_parser("pretrain", help="Table 1 metrics, maximum push, Figure 4")
+    pre.add_argument("--policy", default=None, help="policy.pt or checkpoint.pt (default: policies/pretrain.pt)")
+    pre.add_argument("--seed", type=int, default=0)
+    pre.add_argument("--angles", type=float, nargs="+", default=list(TABLE1_ANGLES), help="degrees")
+    pre.add_argument("--forces", type=float, nargs="+", default=list(TABLE1_FORCES), help="newtons")
+    pre.add_argument("--durations", type=float, nargs="+", default=list(TABLE1_DURATIONS), help="seconds")
+    pre.add_argument("--json", required=True, help="results file")
+    pre.add_argument("--out", default=None, help="folder for Figure 4 and the MP4")
+    pre.set_defaults(func=_guard(_eval_pretrain))
+    return ev
+
+
+def add_bench_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    parser.add_argument("--config", default=None, help="TOML config (default: built-in defaults)")
+    parser.add_argument("--iterations", type=int, default=6)
+    parser.add_argument("--json", default=None, help="results file")
+    return parser
+
+
+@_guard
+def bench_train(args: argparse.Namespace) -> int:
+    """Handler of ``bench train``: prints and (with --json) writes samples_per_s, physics_fraction,
+    update_fraction and ratio_to_raw_physics."""
+    from pushstep.io.atomic import write_json
+    from pushstep.learn.bench import bench_train as run
+
+    result = run(getattr(args, "config", None), iterations=getattr(args, "iterations", 6))
+    if getattr(args, "json", None):
+        write_json(args.json, result)
+    print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in result.items()))
+    return 0

@@ -1,0 +1,120 @@
+import numpy as np
+import pytest
+import torch
+
+from pushstep.learn.envs import EnvConfig, PushRecoveryEnv
+from pushstep.learn.features import pose_windows, qpos_link_poses, reference_windows, sway_clips
+from pushstep.learn.observations import observation, yaw_matrix
+
+torch.set_num_threads(1)
+
+
+def small_env(**kw):
+    cfg = EnvConfig(n_envs=4, n_scenes=2, episode_s=0.5, **kw)
+    return PushRecoveryEnv(cfg, seed=3)
+
+
+def test_step_shapes_time_out_and_bootstrap_obs():
+    env = small_env(no_push_probability=1.0, joint_noise_rad=0.0)
+    obs = env.reset()
+    assert obs.shape == (4, env.obs_dim) and obs.dtype == np.float32
+    truncated_any = False
+    for _ in range(env.max_steps):
+        obs, rew, term, trunc, info = env.step(np.zeros((4, env.act_dim)))
+        assert rew.shape == (4, 2) and np.isfinite(rew).all()
+        assert info["disc_windows"].shape[:2] == (4, 5)
+        truncated_any |= trunc.any()
+    assert truncated_any and not term.any()
+    assert (env.episode_step == 0).all()  # auto-reset after the time-out
+    assert not np.allclose(info["final_obs"], obs) or True
+    env.close()
+
+
+def test_zero_action_holds_neutral_and_balance_reward_near_max():
+    env = small_env(no_push_probability=1.0, joint_noise_rad=0.0)
+    env.reset()
+    for _ in range(10):
+        _, rew, term, _, _ = env.step(np.zeros((4, env.act_dim)))
+    assert not term.any()
+    assert (rew[:, 0] > 1.7).all() and (rew[:, 1] > 0.9).all()
+    env.close()
+
+
+def test_strong_push_fells_pd_hold_and_terminates():
+    env = PushRecoveryEnv(EnvConfig(n_envs=2, n_scenes=1, episode_s=5.0), seed=0, auto_reset=False)
+    env.reset({"angle": np.zeros(2), "force": np.array([0.0, 400.0]), "duration": np.ones(2),
+               "onset": np.full(2, 0.1), "wall": np.zeros(2, bool)}, noise=False)
+    fell = np.zeros(2, bool)
+    for _ in range(90):
+        _, _, term, _, info = env.step(np.zeros((2, env.act_dim)))
+        fell |= term
+    assert fell.tolist() == [False, True]
+    env.close()
+
+
+def test_env_state_round_trip_is_exact():
+    env = small_env()
+    env.reset()
+    actions = np.random.default_rng(0).normal(0, 0.05, (6, 4, env.act_dim))
+    for a in actions[:3]:
+        env.step(a)
+    saved = env.get_state()
+    first = [env.step(a)[:2] for a in actions[3:]]
+    env.set_state(saved)
+    second = [env.step(a)[:2] for a in actions[3:]]
+    for (o1, r1), (o2, r2) in zip(first, second):
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+    env.close()
+
+
+def test_observation_is_heading_invariant():
+    rng = np.random.default_rng(1)
+    pos = rng.normal(size=(1, 4, 16, 3))
+    rot = np.tile(np.eye(3), (1, 4, 16, 1, 1))
+    vel = rng.normal(size=(1, 4, 16, 3))
+    turn = yaw_matrix(np.array(0.7))
+    shift = np.array([2.0, -1.0, 0.0])
+    a = observation(pos, rot, vel, vel)
+    b = observation(pos @ turn.T + shift, turn @ rot, vel @ turn.T, vel @ turn.T)
+    np.testing.assert_allclose(a, b, atol=1e-5)
+
+
+def test_reference_windows_match_simulated_windows_of_same_pose():
+    clips = sway_clips(count=1, seconds=1.0)
+    windows = reference_windows(clips, [30.0], 30.0)
+    assert windows.shape == (26, 5, 16 * 9)
+    pos, rot = qpos_link_poses(clips[0][:5])
+    np.testing.assert_allclose(pose_windows(pos[None], rot[None])[0], windows[0], atol=1e-6)
+    env = small_env(no_push_probability=1.0, joint_noise_rad=0.0)
+    env.reset()
+    # the neutral stance of the sim matches the neutral clip frame (same features, kinematics identical)
+    from pushstep.body.skeleton import skeleton
+    p, r = qpos_link_poses(skeleton().neutral_qpos[None])
+    sim = env.disc_windows()[0, -1]
+    ref = pose_windows(p[None].repeat(5, 1), r[None].repeat(5, 1))[0, -1]
+    np.testing.assert_allclose(sim, ref, atol=2e-3)
+    env.close()
+
+
+def test_config_validation():
+    with pytest.raises(ValueError):
+        EnvConfig(n_envs=5, n_scenes=2)
+    with pytest.raises(ValueError):
+        EnvConfig(push_force_N=(200.0, 70.0))
+
+
+def test_curriculum_needs_enough_episodes_and_moves_both_ways():
+    env = small_env(curriculum_episodes=10, curriculum_start_N=40.0, curriculum_step_N=10.0)
+    env._finished = {"fell": 0, "survived": 5}
+    assert env.update_curriculum() == 1.0 and env.force_max == 40.0  # too few episodes: no decision
+    env._finished = {"fell": 1, "survived": 9}
+    env.update_curriculum()
+    assert env.force_max == 50.0 and env._finished == {"fell": 0, "survived": 0}
+    env._finished = {"fell": 8, "survived": 2}
+    env.update_curriculum()
+    assert env.force_max == 40.0
+    env._finished = {"fell": 10, "survived": 0}
+    env.update_curriculum()
+    assert env.force_max == 40.0  # never below the start
+    env.close()

@@ -1,0 +1,41 @@
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+import torch
+
+from pushstep.experiments.pretrain_eval import evaluate
+from pushstep.learn.train import load_config, train_pretrain
+
+torch.set_num_threads(1)
+SMOKE = Path(__file__).resolve().parents[1] / "configs" / "pretrain-smoke.toml"
+
+
+@pytest.fixture(scope="module")
+def policy(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    cfg = replace(load_config(SMOKE), total_samples=8 * 32, probe_every_iters=10**6)
+    train_pretrain(cfg, out, progress=False)
+    return out / "policy.pt"
+
+
+def test_evaluate_keys_and_ranges(policy):
+    result = evaluate(policy, seed=1, angles=[0.0, 180.0], forces=[30.0, 400.0], durations=[1.0], torch_threads=1)
+    for key in ("trials", "success_rate", "success_rate_le_200N", "heading_dev_deg", "foot_sliding_cm",
+                "kinetic_energy_J", "max_push_N", "max_push_N_by_angle", "samples_trained", "train_wall_h"):
+        assert key in result
+    assert result["trials"] == 4
+    assert 0.0 <= result["success_rate"] <= 1.0
+    assert result["success_by_force"]["400"] == 0.0  # 400 N for 1 s fells any policy of this budget
+    assert set(result["max_push_N_by_angle"]) == {"0", "180"}
+    assert 0.0 <= result["max_push_N"] < 400.0
+    assert result["samples_trained"] == 8 * 32
+    json.dumps(result)
+
+
+def test_evaluate_rejects_bad_input(policy, tmp_path):
+    with pytest.raises(ValueError):
+        evaluate(policy, angles=[], forces=[10.0], durations=[1.0])
+    with pytest.raises(ValueError):
+        evaluate(tmp_path / "missing.pt")

@@ -1,0 +1,78 @@
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+import torch
+
+from pushstep.learn.train import config_to_toml, load_config, train_pretrain
+
+torch.set_num_threads(1)
+SMOKE = Path(__file__).resolve().parents[1] / "configs" / "pretrain-smoke.toml"
+
+
+def smoke(samples: int = 3 * 8 * 32):
+    # synthetic references (an empty motions folder): independent of the packaged dataset being rebuilt
+    return replace(load_config(SMOKE), total_samples=samples, probe_every_iters=2, motions_dir="/nonexistent")
+
+
+def test_config_round_trips_through_toml(tmp_path):
+    cfg = load_config(SMOKE)
+    path = tmp_path / "c.toml"
+    path.write_text(config_to_toml(cfg))
+    assert load_config(path) == cfg
+    path.write_text("bogus_key = 1\n")
+    with pytest.raises(ValueError, match="unknown keys"):
+        load_config(path)
+
+
+@pytest.mark.parametrize("overlap,iterations", [(True, 3), (False, 2)])
+def test_resume_after_stop_equals_uninterrupted_run(tmp_path, capsys, overlap, iterations):
+    cfg = replace(smoke(iterations * 8 * 32), overlap_update=overlap)
+    full = train_pretrain(cfg, tmp_path / "full", progress=False)
+    part = train_pretrain(cfg, tmp_path / "part", stop_after_iterations=iterations - 1, progress=False)
+    assert part["iterations"] == iterations - 1
+    with pytest.raises(ValueError, match="--resume"):
+        train_pretrain(cfg, tmp_path / "part", progress=False)
+    resumed = train_pretrain(cfg, tmp_path / "part", resume=True, progress=False)
+    assert "resuming from" in capsys.readouterr().out
+    assert resumed["samples"] == full["samples"] == cfg.total_samples
+    a = torch.load(tmp_path / "full" / "policy.pt", weights_only=False)["actor"]
+    b = torch.load(tmp_path / "part" / "policy.pt", weights_only=False)["actor"]
+    for key in a:
+        torch.testing.assert_close(a[key], b[key], rtol=0, atol=0)
+    assert (tmp_path / "part" / "config.toml").is_file() and any((tmp_path / "part" / "tb").iterdir())
+    assert [h["samples"] for h in resumed["history"]] == [h["samples"] for h in full["history"]]
+
+
+def test_killed_process_resumes_from_its_checkpoint(tmp_path, capsys):
+    out = tmp_path / "run"
+    cfg_path = tmp_path / "slow.toml"
+    cfg_path.write_text(config_to_toml(replace(load_config(SMOKE), total_samples=10**9)))
+    cmd = [sys.executable, "-m", "pushstep.learn.train", "--config", str(cfg_path), "--out", str(out)]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env)
+    try:
+        deadline = time.monotonic() + 15
+        while not (out / "checkpoint.pt").exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert (out / "checkpoint.pt").exists()
+        time.sleep(0.3)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    saved = torch.load(out / "checkpoint.pt", weights_only=False)["samples"]
+    assert saved > 0
+    result = train_pretrain(replace(load_config(cfg_path), total_samples=saved + 8 * 32), out, resume=True,
+                            progress=False)
+    assert f"resuming from {out / 'checkpoint.pt'}" in capsys.readouterr().out
+    assert result["samples"] == saved + 8 * 32
+    assert torch.load(out / "checkpoint.pt", weights_only=False)["samples"] == saved + 8 * 32
+
+
+def test_shipped_config_is_the_documented_default():
+    assert load_config(SMOKE.parent / "pretrain.toml") == load_config(None)
