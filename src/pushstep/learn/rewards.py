@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pushstep.physics.measures import GRAVITY, wrap_angle
+from pushstep.physics.measures import GRAVITY, support_centre, wrap_angle  # noqa: F401 (support_centre re-exported)
 
 WEIGHTS = (0.6, 0.2, 0.2)
 """Eq. 1: w_i (imitation), w_g (balance), w_q (quality)."""
@@ -42,14 +42,6 @@ class RewardConfig:
     """r_heading = exp(-|heading - initial heading| / scale)."""
     effort_scale_J: float = 20.0
     """r_effort = exp(-(KE - KE_com) / scale): kinetic energy beyond the whole-body translation."""
-
-
-def support_centre(sole_centres: np.ndarray, foot_contact: np.ndarray) -> np.ndarray:
-    """(N, 2) centre of the base of support: mean of the sole centres (N, 2, 2) of the feet in contact
-    (N, 2); both feet where none touches. For flat, equal soles this is the support polygon's centroid in
-    single support and in double support alike."""
-    weight = np.where(foot_contact.any(axis=1, keepdims=True), foot_contact, True).astype(float)
-    return np.einsum("nf,nfk->nk", weight, sole_centres) / weight.sum(axis=1, keepdims=True)
 
 
 def com_target(bos_centre: np.ndarray, rest_height: float) -> np.ndarray:

@@ -107,12 +107,12 @@ def base_of_support_centres(points: np.ndarray, owner: np.ndarray, fallback: np.
     return centres
 
 
-def support_centre(sole_corners: np.ndarray, foot_contact: np.ndarray) -> np.ndarray:
-    """(N, 2) mean of the sole corners (N, 2 feet, 4, 2) of the feet in contact (N, 2); all feet
-    where none is in contact."""
+def support_centre(sole_centres: np.ndarray, foot_contact: np.ndarray) -> np.ndarray:
+    """(N, 2) centre of the base of support: mean of the sole centres (N, 2 feet, 2) of the feet in
+    contact (N, 2); both feet where none is in contact. For flat, equal soles this is the support
+    polygon's centroid in single and double support alike."""
     weight = np.where(foot_contact.any(axis=1, keepdims=True), foot_contact, True).astype(float)
-    foot_centres = sole_corners.mean(axis=2)
-    return np.einsum("nf,nfk->nk", weight, foot_centres) / weight.sum(axis=1, keepdims=True)
+    return np.einsum("nf,nfk->nk", weight, sole_centres) / weight.sum(axis=1, keepdims=True)
 
 
 def kinetic_energy(mass: np.ndarray, inertia: np.ndarray, linear_velocity: np.ndarray,
@@ -188,7 +188,7 @@ def measure(scene: "Scene", contacts: "ContactTable") -> AgentMeasures:
     nonfoot = np.zeros(n, dtype=bool)
     nonfoot[agent[np.flatnonzero(on_floor & ~is_foot)]] = True
     foot_position = data.xpos[feet]
-    bos = support_centre(data.site_xpos[index.sole_corners][..., :2], foot_contact)
+    bos = support_centre(data.site_xpos[index.sole_corners][..., :2].mean(axis=2), foot_contact)
 
     bodies = index.body
     omega, v_com = body_velocities(data.cvel[bodies], data.xipos[bodies],
