@@ -3,7 +3,7 @@
 Forces are decoded from MuJoCo's pyramidal friction cones without a Python loop over contacts:
 for a condim-3 contact with pyramid edge forces e_0..e_3, the normal force is sum(e) and the
 tangential forces are mu_i (e_2i - e_2i+1). The force in the table is the one geom 1 exerts on
-geom 2 (MuJoCo's contact normal points from geom 1 to geom 2).
+geom 2 (MuJoCo's contact normal points from geom 1 to geom 2). Scenes use condim 1 or 3 only.
 """
 from __future__ import annotations
 
@@ -60,8 +60,8 @@ def contact_table(scene: "Scene") -> ContactTable:
         safe = np.where(active, address, 0)
         single = dim == 1
         edges = np.where(single[:, None], 0, np.arange(4)[None, :])
+        # condim-1 rows read their one force into column 0 and zeros elsewhere.
         edge_force = efc[safe[:, None] + edges] * (~single[:, None] | (edges == 0))
-        edge_force = np.where(single[:, None], np.where(edges == 0, efc[safe][:, None], 0.0), edge_force)
         local[:, 0] = np.where(single, efc[safe], edge_force.sum(axis=1))
         local[:, 1] = np.where(single, 0.0, friction[:, 0] * (edge_force[:, 0] - edge_force[:, 1]))
         local[:, 2] = np.where(single, 0.0, friction[:, 1] * (edge_force[:, 2] - edge_force[:, 3]))
