@@ -3,23 +3,12 @@
 The lead's ``pushstep.cli`` wires them in: ``add_train_parser(subparsers)`` and ``add_eval_parser(subparsers)``
 add the ``train`` and ``eval`` command groups (each sets ``func``); ``bench_train(args)`` runs the benchmark
 for a ``bench train`` sub-command whose parser :func:`add_bench_train_arguments` fills. Every handler returns
-an exit code; a ValueError becomes exit 2 with a one-line message.
+an exit code; a ValueError propagates to ``pushstep.cli.main``, which makes it exit 2 with one line.
 """
 from __future__ import annotations
 
 import argparse
-import sys
 from collections.abc import Callable
-
-
-def _guard(run: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
-    def wrapped(args: argparse.Namespace) -> int:
-        try:
-            return run(args)
-        except ValueError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-    return wrapped
 
 
 def _train_pretrain(args: argparse.Namespace) -> int:
@@ -37,7 +26,7 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     pre.add_argument("--config", default=None, help="TOML config (default: built-in defaults; see configs/)")
     pre.add_argument("--out", required=True, help="run directory (checkpoints, TensorBoard, config)")
     pre.add_argument("--resume", action="store_true", help="continue from RUN_DIR/checkpoint.pt")
-    pre.set_defaults(func=_guard(_train_pretrain))
+    pre.set_defaults(func=_train_pretrain)
     return train
 
 
@@ -67,7 +56,7 @@ def add_eval_parser(subparsers) -> argparse.ArgumentParser:
     pre.add_argument("--durations", type=float, nargs="+", default=list(TABLE1_DURATIONS), help="seconds")
     pre.add_argument("--json", required=True, help="results file")
     pre.add_argument("--out", default=None, help="folder for Figure 4 and the MP4")
-    pre.set_defaults(func=_guard(_eval_pretrain))
+    pre.set_defaults(func=_eval_pretrain)
     return ev
 
 
@@ -78,7 +67,6 @@ def add_bench_train_arguments(parser: argparse.ArgumentParser) -> argparse.Argum
     return parser
 
 
-@_guard
 def bench_train(args: argparse.Namespace) -> int:
     """Handler of ``bench train``: prints and (with --json) writes samples_per_s, physics_fraction,
     update_fraction and ratio_to_raw_physics."""
