@@ -14,7 +14,7 @@ from collections.abc import Callable
 def _train_pretrain(args: argparse.Namespace) -> int:
     from pushstep.learn.train import load_config, train_pretrain
 
-    train_pretrain(load_config(args.config), args.out, resume=args.resume)
+    train_pretrain(load_config(args.config), args.out, resume=args.resume, init_from=args.init_from)
     return 0
 
 
@@ -26,6 +26,8 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     pre.add_argument("--config", default=None, help="TOML config (default: built-in defaults; see configs/)")
     pre.add_argument("--out", required=True, help="run directory (checkpoints, TensorBoard, config)")
     pre.add_argument("--resume", action="store_true", help="continue from RUN_DIR/checkpoint.pt")
+    pre.add_argument("--init-from", default=None, metavar="CHECKPOINT",
+                     help="start a new run from another run's networks (counters stay cumulative)")
     pre.set_defaults(func=_train_pretrain)
     return train
 

@@ -20,6 +20,7 @@ from pushstep.body.skeleton import SITE_NAMES, load_humanoid_model, skeleton
 from pushstep.learn import rewards as R
 from pushstep.learn.features import pose_windows
 from pushstep.learn.observations import LINK_FEATURES, observation, yaw_of
+from pushstep.learn.reference_states import ReferenceStates
 from pushstep.physics.contacts import contact_table
 from pushstep.physics.measures import FALL_HEAD_HEIGHT_M, body_velocities, centre_of_pressure, kinetic_energy
 from pushstep.world.layouts import Layout
@@ -64,6 +65,10 @@ class EnvConfig:
     """Episode length; reaching it is a time-out (bootstrapped), not a terminal state."""
     joint_noise_rad: float = 0.02
     """Standard deviation of the noise added to the initial joint angles."""
+    reference_start_probability: float = 0.0
+    """Chance that a sampled episode starts from a random frame of a random reference clip (pose and
+    velocity, wall as in the clip) instead of the neutral stance; needs ``reference`` states. Such episodes
+    still get a sampled push but do not count for the curriculum."""
     curriculum_start_N: float = 40.0
     """Initial maximum push force. While the curriculum runs, forces are uniform in [lo, F_max] with lo
     rising from 0 to push_force_N[0] with the curriculum's progress (DESIGN 6b: including 0 N is essential)."""
@@ -96,6 +101,8 @@ class EnvConfig:
                 raise ValueError(f"{name}: need low <= high, got {(lo, hi)}")
         if not 0.0 <= self.wall_probability <= 1.0:
             raise ValueError("wall_probability must be in [0, 1]")
+        if not 0.0 <= self.reference_start_probability <= 1.0:
+            raise ValueError("reference_start_probability must be in [0, 1]")
 
 
 @dataclass
@@ -120,8 +127,12 @@ class PushRecoveryEnv:
 
     reward_names = REWARD_NAMES
 
-    def __init__(self, config: EnvConfig | None = None, seed: int = 0, auto_reset: bool = True):
+    def __init__(self, config: EnvConfig | None = None, seed: int = 0, auto_reset: bool = True,
+                 reference: ReferenceStates | None = None):
         self.config = cfg = config or EnvConfig()
+        if cfg.reference_start_probability > 0 and (reference is None or len(reference) == 0):
+            raise ValueError("reference_start_probability > 0 needs reference start states")
+        self.reference = reference
         self.rng = np.random.default_rng(seed)
         self.auto_reset = auto_reset
         self.sk = sk = skeleton()
@@ -153,6 +164,9 @@ class PushRecoveryEnv:
         self.heading0 = np.zeros(self.n)
         self.wall_on = np.zeros(self.n, dtype=bool)
         self.push_force = np.zeros(self.n)
+        self.from_reference = np.zeros(self.n, dtype=bool)
+        """The agent's episode started from a reference state."""
+        self._start_heading = np.full(self.n, np.nan)
         self._finished = {"fell": 0, "survived": 0}
         h = DISC_FRAMES
         self.hist_pos = np.zeros((self.n, h, self.n_bodies, 3))
@@ -207,6 +221,12 @@ class PushRecoveryEnv:
             return
         sk, cfg = self.sk, self.config
         p = pushes if pushes is not None else self._sample_pushes(len(ids))
+        from_ref = np.zeros(len(ids), dtype=bool)
+        ref_idx = np.zeros(len(ids), dtype=int)
+        if pushes is None and cfg.reference_start_probability > 0:
+            from_ref = self.rng.random(len(ids)) < cfg.reference_start_probability
+            ref_idx = self.rng.integers(len(self.reference), size=len(ids))
+            p = {**p, "wall": np.where(from_ref, self.reference.wall[ref_idx], p["wall"])}
         for part in self.parts:
             start = part.ids.start
             mask = (ids >= start) & (ids < part.ids.stop)
@@ -216,12 +236,17 @@ class PushRecoveryEnv:
             sim, scene = part.sim, part.sim.scene
             data, index = scene.data, scene.index
             qpos = np.tile(sk.neutral_qpos, (len(local), 1))
-            qpos[:, :2] = scene.layout.positions[local]
+            qvel = np.zeros((len(local), sk.dof + 6))
+            ref_rows, rows = ref_idx[mask][from_ref[mask]], from_ref[mask]
+            if rows.any():
+                qpos[rows] = self.reference.qpos[ref_rows]
+                qvel[rows] = self.reference.qvel[ref_rows]
+            qpos[:, :2] += scene.layout.positions[local]
             if noise and cfg.joint_noise_rad > 0:
                 low, high = sk.joint_range.T
                 qpos[:, 7:] = np.clip(qpos[:, 7:] + self.rng.normal(0, cfg.joint_noise_rad, (len(local), sk.dof)), low, high)
             data.qpos[index.qpos[local]] = qpos
-            data.qvel[index.qvel[local]] = 0.0
+            data.qvel[index.qvel[local]] = qvel
             data.ctrl[index.actuator[local]] = qpos[:, 7:]
             data.xfrc_applied[index.body[local]] = 0.0
             sim.applied_impulse[local] = 0.0
@@ -237,6 +262,8 @@ class PushRecoveryEnv:
             scene.model.geom_group[geoms] = np.where(wall, 0, HIDDEN_GROUP)
             mujoco.mj_step1(scene.model, data)
         self.episode_step[ids] = 0
+        self.from_reference[ids] = from_ref
+        self._start_heading[ids] = np.where(from_ref, self.reference.heading0[ref_idx] if from_ref.any() else 0.0, np.nan)
         self.wall_on[ids] = p["wall"]
         self.push_force[ids] = p["force"]
 
@@ -249,7 +276,7 @@ class PushRecoveryEnv:
     def _read_after_reset(self, reset: np.ndarray) -> dict[str, np.ndarray]:
         state = self._read()
         self._push_history(state, fill=reset)
-        self.heading0[reset] = state["heading"][reset]
+        self.heading0[reset] = np.where(np.isnan(self._start_heading), state["heading"], self._start_heading)[reset]
         self.prev_feet[reset] = state["foot_pos"][reset]
         self.prev_contact[reset] = state["foot_contact"][reset]
         return state
@@ -283,7 +310,7 @@ class PushRecoveryEnv:
         info = {"disc_windows": self.disc_windows(), "final_obs": obs, **measures,
                 "push_force": self.push_force.copy(), "wall": self.wall_on.copy()}
         done = fallen | truncated
-        pushed = self.push_force > 0
+        pushed = (self.push_force > 0) & ~self.from_reference
         self._finished["fell"] += int((fallen & pushed).sum())
         self._finished["survived"] += int((truncated & pushed).sum())
         if self.auto_reset and done.any():
@@ -337,7 +364,7 @@ class PushRecoveryEnv:
                          "push": [pu.angle_deg.copy(), pu.force_N.copy(), pu.onset_s.copy(), pu.duration_s.copy()],
                          "contype": m.geom_contype.copy(), "conaffinity": m.geom_conaffinity.copy(),
                          "group": m.geom_group.copy()})
-        keep = ("force_max", "episode_step", "heading0", "wall_on", "push_force", "_finished", "hist_pos",
+        keep = ("force_max", "episode_step", "heading0", "wall_on", "push_force", "from_reference", "_finished", "hist_pos",
                 "hist_rot", "hist_lin", "hist_ang", "prev_feet", "prev_contact", "state")
         return {"sims": sims, "rng": self.rng.bit_generator.state,
                 **{k: _copy(getattr(self, k)) for k in keep}}

@@ -28,7 +28,12 @@ class PushRecoveryGymEnv(gym.Env):
     def __init__(self, config: EnvConfig | None = None, seed: int | None = None):
         self.config = replace(config or EnvConfig(), n_envs=1, n_scenes=1)
         self._seed = 0 if seed is None else int(seed)
-        self._env = PushRecoveryEnv(self.config, seed=self._seed, auto_reset=False)
+        reference = None
+        if self.config.reference_start_probability > 0:
+            from pushstep.learn.reference_states import packaged_reference_states
+
+            reference = packaged_reference_states()
+        self._env = PushRecoveryEnv(self.config, seed=self._seed, auto_reset=False, reference=reference)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self._env.obs_dim,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (self._env.act_dim,), np.float32)
 

@@ -30,6 +30,7 @@ from pushstep.learn.envs import DISC_FRAMES, EnvConfig, PushRecoveryEnv
 from pushstep.learn.features import reference_windows, sway_clips
 from pushstep.learn.nets import Actor, ActorConfig, CriticConfig, MultiCritic
 from pushstep.learn.ppo import PPOBatch, PPOConfig, PPOUpdater
+from pushstep.learn.reference_states import ReferenceStates, reference_states
 from pushstep.learn.rewards import WEIGHTS
 from pushstep.learn.trials import grid, run_trials
 
@@ -80,8 +81,8 @@ class TrainConfig:
     """Reward of every column on the step that ends in a fall (as ICCGAN). Without it a column whose reward
     is ~0 for the policy (the imitation term once the discriminator wins) carries no survival signal, yet its
     standardised advantage keeps 60% of the weight."""
-    env: EnvConfig = field(default_factory=EnvConfig)
-    """The training environment."""
+    env: EnvConfig = field(default_factory=lambda: EnvConfig(reference_start_probability=0.5))
+    """The training environment (half the episodes start from reference-clip states)."""
     ppo: PPOConfig = field(default_factory=lambda: PPOConfig(
         epochs=3, minibatch_size=512, actor_lr=1e-5, critic_lr=3e-4, actor_lr_min=1e-6, gamma=0.97))
     """PPO hyper-parameters (gamma 0.97: a fall shows ~1 s after the push; 0.95 looks ~0.7 s ahead)."""
@@ -167,8 +168,8 @@ def config_to_toml(config: Any) -> str:
 
 
 # ----- reference motions ------------------------------------------------------------------------------
-def load_reference(config: TrainConfig) -> tuple[np.ndarray, str]:
-    """(M, 5, F) real windows and a description of their source."""
+def load_reference(config: TrainConfig) -> tuple[np.ndarray, ReferenceStates, str]:
+    """(M, 5, F) real windows, the clips' frames as start states, and a description of their source."""
     from importlib import resources
 
     folder = Path(config.motions_dir) if config.motions_dir else Path(str(resources.files("pushstep"))) / "data" / "motions"
@@ -178,11 +179,14 @@ def load_reference(config: TrainConfig) -> tuple[np.ndarray, str]:
         from pushstep.motion.clip import load_clip
 
         clips = [load_clip(p) for p in paths]
-        return reference_windows([c.qpos for c in clips], [c.fps for c in clips], hz, DISC_FRAMES), \
-            f"{len(clips)} clips from {folder}"
-    clips = sway_clips()
-    return reference_windows(clips, [30.0] * len(clips), hz, DISC_FRAMES), \
-        f"synthetic sway ({len(clips)} clips; no *.npz in {folder})"
+        qpos, fps = [c.qpos for c in clips], [c.fps for c in clips]
+        walls = [c.meta.wall_distance_m is not None for c in clips]
+        source = f"{len(clips)} clips from {folder}"
+    else:
+        qpos = sway_clips()
+        fps, walls = [30.0] * len(qpos), [False] * len(qpos)
+        source = f"synthetic sway ({len(qpos)} clips; no *.npz in {folder})"
+    return reference_windows(qpos, fps, hz, DISC_FRAMES), reference_states(qpos, fps, walls), source
 
 
 # ----- the trainer ------------------------------------------------------------------------------------
@@ -223,10 +227,10 @@ class Trainer:
         torch.set_flush_denormal(True)
         torch.manual_seed(cfg.seed)
         np.random.seed(cfg.seed)
-        self.env = PushRecoveryEnv(cfg.env, seed=cfg.seed)
+        self.real, starts, self.reference_source = load_reference(cfg)
+        self.env = PushRecoveryEnv(cfg.env, seed=cfg.seed, reference=starts)
         self.actor = Actor(self.env.obs_dim, self.env.act_dim, cfg.actor)
         self.critic = MultiCritic(self.env.obs_dim, len(COLUMNS), cfg.critic)
-        self.real, self.reference_source = load_reference(cfg)
         self.disc = Discriminator(self.real.shape[-1], DISC_FRAMES, cfg.disc)
         self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=cfg.disc_lr)
         self.ppo = PPOUpdater(self.actor, self.critic, cfg.reward_weights, cfg.ppo)
@@ -241,6 +245,8 @@ class Trainer:
         self.samples = 0
         self.wall_s = 0.0
         self.history: list[dict[str, float]] = []
+        self.lineage: list[dict[str, Any]] = []
+        """Runs this one was initialised from (path, samples, wall seconds), oldest first."""
 
     # -- state ----------------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
@@ -251,8 +257,31 @@ class Trainer:
                 "history": list(self.history), "config": dataclasses.asdict(self.config),
                 "config_toml": config_to_toml(self.config), "obs_dim": self.env.obs_dim, "act_dim": self.env.act_dim,
                 "reference_source": self.reference_source, "reference_digest": self.reference_digest(),
-                "action_gen": self.action_gen.get_state(),
+                "action_gen": self.action_gen.get_state(), "lineage": list(self.lineage),
                 "pending": None if self.pending is None else dataclasses.asdict(self.pending)}
+
+    def init_from(self, state: dict[str, Any], source: str) -> None:
+        """Warm start: take the networks, their normalisers and optimisers, the sample and wall-time counters
+        and the history of another run's checkpoint; the environment, curriculum and RNGs start afresh
+        under this run's config. The counters stay cumulative so the policy's totals are honest."""
+        if (state["obs_dim"], state["act_dim"]) != (self.env.obs_dim, self.env.act_dim):
+            raise ValueError(f"--init-from {source}: observation/action sizes {state['obs_dim']}/{state['act_dim']} "
+                             f"differ from this config's {self.env.obs_dim}/{self.env.act_dim}")
+        try:
+            self.actor.load_state_dict(state["actor"])
+            self.critic.load_state_dict(state["critic"])
+            self.disc.load_state_dict(state["disc"])
+        except RuntimeError:
+            raise ValueError(f"--init-from {source}: network shapes differ from this config's") from None
+        self.ppo.actor_optimizer.load_state_dict(state["actor_opt"])
+        self.ppo.critic_optimizer.load_state_dict(state["critic_opt"])
+        self.disc_opt.load_state_dict(state["disc_opt"])
+        for group in self.disc_opt.param_groups:
+            group["lr"] = self.config.disc_lr
+        self.samples, self.wall_s = state["samples"], state["wall_s"]
+        self.history = list(state["history"])
+        self.lineage = list(state.get("lineage", [])) + [
+            {"path": source, "samples": state["samples"], "wall_s": state["wall_s"], "config_toml": state["config_toml"]}]
 
     def reference_digest(self) -> str:
         import hashlib
@@ -272,6 +301,7 @@ class Trainer:
         self.obs = state["obs"].copy()
         self.iteration_count, self.samples, self.wall_s = state["iteration"], state["samples"], state["wall_s"]
         self.history = list(state["history"])
+        self.lineage = list(state.get("lineage", []))
         if "action_gen" in state:
             self.action_gen.set_state(state["action_gen"])
         self.pending = Rollout(**state["pending"]) if state.get("pending") is not None else None
@@ -423,13 +453,16 @@ def policy_payload(trainer: Trainer) -> dict[str, Any]:
     return {"actor": trainer.actor.state_dict(), "actor_config": dataclasses.asdict(trainer.config.actor),
             "obs_dim": trainer.env.obs_dim, "act_dim": trainer.env.act_dim, "samples": trainer.samples,
             "wall_s": trainer.wall_s, "env_config": dataclasses.asdict(trainer.config.env),
-            "config_toml": config_to_toml(trainer.config)}
+            "config_toml": config_to_toml(trainer.config),
+            "lineage": [{k: v for k, v in run.items() if k != "config_toml"} for run in trainer.lineage]}
 
 
 def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = False,
-                   stop_after_iterations: int | None = None, progress: bool = True) -> dict[str, Any]:
+                   stop_after_iterations: int | None = None, progress: bool = True,
+                   init_from: str | Path | None = None) -> dict[str, Any]:
     """Train (or continue) a run in ``out_dir``; returns the final summary. ``stop_after_iterations`` ends the
-    process early as if killed right after a checkpoint (for tests)."""
+    process early as if killed right after a checkpoint (for tests). ``init_from``: a checkpoint of another
+    run whose networks start this new run (ignored when resuming an existing checkpoint of this run)."""
     from torch.utils.tensorboard import SummaryWriter
     from tqdm import tqdm
 
@@ -453,8 +486,12 @@ def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = Fals
             print(f"note: the reference motions changed since the checkpoint (now {trainer.reference_source}); "
                   "the discriminator continues on the new ones", flush=True)
         print(f"resuming from {ckpt_path} (iteration {trainer.iteration_count}, {trainer.samples} samples)", flush=True)
-    elif resume:
-        print(f"no checkpoint in {out}; starting a new run", flush=True)
+    else:
+        if resume:
+            print(f"no checkpoint in {out}; starting a new run", flush=True)
+        if init_from is not None:
+            trainer.init_from(load_checkpoint(init_from), str(init_from))
+            print(f"initialised from {init_from} ({trainer.samples} samples)", flush=True)
     atomic_write(out / "config.toml", lambda tmp: Path(tmp).write_text(config_to_toml(config)))
     writer = SummaryWriter(str(out / "tb"), purge_step=trainer.samples if trainer.samples else None)
     if trainer.iteration_count == 0:

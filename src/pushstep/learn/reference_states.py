@@ -1,0 +1,75 @@
+"""Reference state initialisation: episode start states taken from the reference clips.
+
+Starting some episodes from frames of the reference motions (DeepMimic's "RSI") shows the policy the
+states it must learn to handle, including mid-step and moving ones, long before its own exploration
+would reach them. Each state is a clip frame with its velocity (central finite difference of the
+configurations, ``mj_differentiatePos``), its root placed relative to the clip's first frame so that a
+wall clip's wall stays where it was when the clip was made.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from pushstep.body.skeleton import load_humanoid_model
+from pushstep.learn.observations import yaw_of
+
+
+@dataclass(frozen=True)
+class ReferenceStates:
+    """K start states; arrays have a leading axis of K."""
+
+    qpos: np.ndarray
+    """(K, 7 + J) configurations; root x, y relative to the clip's first frame."""
+    qvel: np.ndarray
+    """(K, 6 + J) generalised velocities (MuJoCo convention: root linear velocity in the world frame,
+    angular velocity in the root frame)."""
+    heading0: np.ndarray
+    """(K,) heading (yaw, rad) of the clip's first frame: the reference of the heading-deviation reward."""
+    wall: np.ndarray
+    """(K,) the clip was made with a wall ahead."""
+
+    def __len__(self) -> int:
+        return int(self.qpos.shape[0])
+
+
+def _yaw_of_quat(quat: np.ndarray) -> float:
+    mat = np.empty(9)
+    mujoco.mju_quat2Mat(mat, np.asarray(quat, float))
+    return float(yaw_of(mat.reshape(3, 3)))
+
+
+def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], walls: Sequence[bool]) -> ReferenceStates:
+    """Every interior frame (first and last excluded: no central difference) of every clip."""
+    model = load_humanoid_model()
+    qs, vs, h0, ws = [], [], [], []
+    for qpos, clip_fps, wall in zip(qpos_clips, fps, walls):
+        qpos = np.asarray(qpos, float)
+        if len(qpos) < 3:
+            continue
+        if qpos.shape[1] != model.nq:
+            raise ValueError(f"reference states: clip has {qpos.shape[1]} configuration values, the body {model.nq}")
+        vel = np.empty((len(qpos) - 2, model.nv))
+        for k in range(1, len(qpos) - 1):
+            mujoco.mj_differentiatePos(model, vel[k - 1], 2.0 / clip_fps, qpos[k - 1], qpos[k + 1])
+        q = qpos[1:-1].copy()
+        q[:, :2] -= qpos[0, :2]
+        qs.append(q)
+        vs.append(vel)
+        h0.append(np.full(len(q), _yaw_of_quat(qpos[0, 3:7])))
+        ws.append(np.full(len(q), bool(wall)))
+    if not qs:
+        raise ValueError("reference states: no clip has 3 frames")
+    return ReferenceStates(np.concatenate(qs), np.concatenate(vs), np.concatenate(h0), np.concatenate(ws))
+
+
+def packaged_reference_states() -> ReferenceStates:
+    """Start states from the packaged reference dataset (``pushstep/data/motions``)."""
+    from pushstep.motion.synth import load_dataset
+
+    clips = load_dataset()
+    return reference_states([c.qpos for c in clips], [c.fps for c in clips],
+                            [c.meta.wall_distance_m is not None for c in clips])

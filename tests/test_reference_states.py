@@ -1,0 +1,53 @@
+import mujoco
+import numpy as np
+import pytest
+
+from pushstep.body.skeleton import skeleton
+from pushstep.learn.envs import EnvConfig, PushRecoveryEnv
+from pushstep.learn.reference_states import packaged_reference_states, reference_states
+
+
+def _walking_clip(speed, yaw, fps=30.0, frames=12):
+    """Neutral pose gliding at ``speed`` (m/s) along +x while facing ``yaw``, one knee bending steadily."""
+    sk = skeleton()
+    q = np.tile(sk.neutral_qpos, (frames, 1))
+    t = np.arange(frames) / fps
+    q[:, 0] = 0.3 + speed * t
+    q[:, 1] = -0.2
+    q[:, 3:7] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+    knee = sk.joint_names.index("left_knee_flex")
+    q[:, 7 + knee] += 0.5 * t
+    return q, knee
+
+
+def test_velocities_are_the_clip_rates_and_roots_start_at_the_origin():
+    q, knee = _walking_clip(1.2, 0.7)
+    ref = reference_states([q], [30.0], [True])
+    assert len(ref) == len(q) - 2 and ref.wall.all()
+    np.testing.assert_allclose(ref.qvel[:, 0], 1.2, atol=1e-9)      # world-frame root velocity
+    np.testing.assert_allclose(ref.qvel[:, 1:6], 0.0, atol=1e-9)
+    np.testing.assert_allclose(ref.qvel[:, 6 + knee], 0.5, atol=1e-9)
+    np.testing.assert_allclose(ref.qpos[:, 0], 1.2 * np.arange(1, len(q) - 1) / 30.0, atol=1e-9)
+    np.testing.assert_allclose(ref.qpos[:, 1], 0.0, atol=1e-12)
+    np.testing.assert_allclose(ref.heading0, 0.7, atol=1e-9)
+
+
+def test_env_starts_from_reference_states_when_asked():
+    ref = packaged_reference_states()
+    cfg = EnvConfig(n_envs=4, n_scenes=1, reference_start_probability=1.0, joint_noise_rad=0.0)
+    env = PushRecoveryEnv(cfg, seed=3, reference=ref)
+    try:
+        env.reset()
+        data, index = env.parts[0].sim.scene.data, env.parts[0].sim.scene.index
+        qpos, qvel = data.qpos[index.qpos], data.qvel[index.qvel]
+        # each agent's joints and velocities are one of the reference frames
+        for a in range(4):
+            match = np.all(np.isclose(ref.qpos[:, 7:], qpos[a, 7:]), axis=1) & \
+                np.all(np.isclose(ref.qvel, qvel[a]), axis=1)
+            assert match.any()
+        assert env.from_reference.all()
+        np.testing.assert_allclose(env.heading0, ref.heading0[0], atol=0.05)
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="reference"):
+        PushRecoveryEnv(cfg, seed=0)
