@@ -76,3 +76,18 @@ def test_killed_process_resumes_from_its_checkpoint(tmp_path, capsys):
 
 def test_shipped_config_is_the_documented_default():
     assert load_config(SMOKE.parent / "pretrain.toml") == load_config(None)
+
+
+def test_init_from_continues_counters_and_records_lineage(tmp_path, capsys):
+    first = smoke(2 * 8 * 32)
+    a = train_pretrain(first, tmp_path / "a", progress=False)
+    second = replace(first, total_samples=a["samples"] + 8 * 32, env=replace(first.env, reference_start_probability=0.0))
+    b = train_pretrain(second, tmp_path / "b", progress=False, init_from=tmp_path / "a" / "checkpoint.pt")
+    assert "initialised from" in capsys.readouterr().out
+    assert b["samples"] == a["samples"] + 8 * 32 and b["wall_s"] > a["wall_s"]
+    assert [h["samples"] for h in b["history"]][: len(a["history"])] == [h["samples"] for h in a["history"]]
+    policy = torch.load(tmp_path / "b" / "policy.pt", weights_only=False)
+    assert policy["lineage"][0]["samples"] == a["samples"]
+    wider = replace(second, actor=replace(second.actor, hidden=(32, 32)))
+    with pytest.raises(ValueError, match="network shapes"):
+        train_pretrain(wider, tmp_path / "c", progress=False, init_from=tmp_path / "a" / "checkpoint.pt")
