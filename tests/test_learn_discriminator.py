@@ -43,3 +43,30 @@ def test_reward_range_and_gradient_penalty():
     assert stats["gp"] > 1.0  # a 100x-scaled network has gradients far from norm 1
     hinge_only = stats["hinge"]
     assert math.isclose(loss.item(), hinge_only + 10.0 * stats["gp"], rel_tol=1e-5)
+
+
+def _train(calibration: float, steps: int = 300) -> Discriminator:
+    torch.manual_seed(2)
+    disc = Discriminator(3, window=5, config=DiscriminatorConfig(hidden=(64, 32), ensemble=8,
+                                                                 calibration_weight=calibration))
+    optimizer = torch.optim.Adam(disc.parameters(), lr=3e-3)
+    for _ in range(steps):
+        real, fake = _windows(128, 3.0), _windows(128, -3.0)  # far apart: the hinge is satisfied early
+        disc.update_normalizer(real, fake)
+        loss, _ = disc.loss(real, fake)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    return disc
+
+
+def test_calibration_keeps_separable_fakes_at_the_margin():
+    fake = _windows(1024, -3.0)
+    plain_disc, calibrated_disc = _train(0.0), _train(1.0)
+    with torch.no_grad():
+        plain, calibrated = plain_disc(fake).mean(-1), calibrated_disc(fake).mean(-1)
+    # plain hinge: outputs overshoot the margin and the clamped reward saturates at -1 for nearly every fake
+    assert plain.median().item() < -1.5
+    # calibrated: the median fake sits at the margin, so a good part of the fakes keeps a graded reward
+    assert abs(calibrated.median().item() + 1.0) < 0.25
+    assert (calibrated > -0.99).float().mean().item() > 0.25

@@ -25,6 +25,12 @@ class DiscriminatorConfig:
     """Weight of the gradient penalty (lambda_gp)."""
     input_clip: float = 5.0
     """Normalised inputs are clamped to +-input_clip."""
+    calibration_weight: float = 0.0
+    """Weight of the margin-overshoot penalty ``mean(relu(D(real) - 1)) + mean(relu(-1 - D(fake)))``. The hinge
+    alone leaves outputs beyond the margins free: with a reference set the policy cannot match exactly (our
+    generated clips keep the feet exactly parallel to the pelvis), fakes drift to D ~ -3 to -16, the clamped
+    reward is -1 for ~95% of them and the imitation term stops telling better motion from worse. The penalty
+    holds the outputs at the margins, so most fakes stay inside the graded range. 0 = ICCGAN's plain hinge."""
 
 
 class Discriminator(nn.Module):
@@ -65,7 +71,7 @@ class Discriminator(nn.Module):
         self.input_norm.update(self._flatten(fake))
 
     def loss(self, real: torch.Tensor, fake: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
-        """Hinge loss with gradient penalty.
+        """Hinge loss with gradient penalty (and the optional calibration term of the config).
 
         ``mean(relu(1 - D(real))) + mean(relu(1 + D(fake))) + gp_weight * mean((|grad D(x_hat)| - 1)^2)``,
         the means running over batch and ensemble. ``x_hat`` interpolates uniformly at random between
@@ -74,7 +80,7 @@ class Discriminator(nn.Module):
 
         Returns:
             the differentiable loss and a dict of floats: ``loss``, ``d_real`` and ``d_fake`` (mean outputs),
-            ``hinge`` and ``gp`` (unweighted penalty).
+            ``hinge``, ``gp`` and ``calibration`` (unweighted penalties).
         """
         real_n = self.input_norm(self._flatten(real.detach()))
         fake_n = self.input_norm(self._flatten(fake.detach()))
@@ -90,13 +96,15 @@ class Discriminator(nn.Module):
         (grad,) = torch.autograd.grad(d_hat.sum(), x_hat, create_graph=True)
         gp = (grad.norm(dim=-1) - 1.0).square().mean()
 
-        total = hinge + self.config.gp_weight * gp
+        calibration = torch.relu(d_real - 1.0).mean() + torch.relu(-1.0 - d_fake).mean()
+        total = hinge + self.config.gp_weight * gp + self.config.calibration_weight * calibration
         stats = {
             "loss": total.item(),
             "d_real": d_real.mean().item(),
             "d_fake": d_fake.mean().item(),
             "hinge": hinge.item(),
             "gp": gp.item(),
+            "calibration": calibration.item(),
         }
         return total, stats
 

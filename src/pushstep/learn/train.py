@@ -90,8 +90,9 @@ class TrainConfig:
     """Policy network."""
     critic: CriticConfig = field(default_factory=lambda: CriticConfig(hidden=(256, 256)))
     """Multi-critic value network."""
-    disc: DiscriminatorConfig = field(default_factory=lambda: DiscriminatorConfig(hidden=(256, 128)))
-    """Discriminator network."""
+    disc: DiscriminatorConfig = field(default_factory=lambda: DiscriminatorConfig(hidden=(256, 128),
+                                                                                 calibration_weight=1.0))
+    """Discriminator network (with the calibration term: see DiscriminatorConfig.calibration_weight)."""
 
     @property
     def samples_per_iter(self) -> int:
