@@ -30,7 +30,9 @@ class DiscriminatorConfig:
     alone leaves outputs beyond the margins free: with a reference set the policy cannot match exactly (our
     generated clips keep the feet exactly parallel to the pelvis), fakes drift to D ~ -3 to -16, the clamped
     reward is -1 for ~95% of them and the imitation term stops telling better motion from worse. The penalty
-    holds the outputs at the margins, so most fakes stay inside the graded range. 0 = ICCGAN's plain hinge."""
+    holds the outputs at the margins, so most fakes stay inside the graded range. 0 = ICCGAN's plain hinge.
+    Measured (README, stage 1): at 1.0 the graded reward pulled a warm-started policy towards the clips' stepping
+    (foot lift-offs with no push 1.0 -> 7.6 in 6 s) and cost balance; the shipped config keeps it at 0."""
 
 
 class Discriminator(nn.Module):

@@ -90,9 +90,8 @@ class TrainConfig:
     """Policy network."""
     critic: CriticConfig = field(default_factory=lambda: CriticConfig(hidden=(256, 256)))
     """Multi-critic value network."""
-    disc: DiscriminatorConfig = field(default_factory=lambda: DiscriminatorConfig(hidden=(256, 128),
-                                                                                 calibration_weight=1.0))
-    """Discriminator network (with the calibration term: see DiscriminatorConfig.calibration_weight)."""
+    disc: DiscriminatorConfig = field(default_factory=lambda: DiscriminatorConfig(hidden=(256, 128)))
+    """Discriminator network (plain hinge; DiscriminatorConfig.calibration_weight says why not calibrated)."""
 
     @property
     def samples_per_iter(self) -> int:
