@@ -109,6 +109,7 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
         "success_by_force": {f"{x:g}": float(res.success[res.force_N == x].mean()) for x in np.unique(res.force_N)},
         "foot_lift_offs_by_force": {f"{x:g}": float(res.lift_offs[res.force_N == x].mean())
                                     for x in np.unique(res.force_N)},
+        "unstable_resets": int(res.unstable_resets),
     }
     if out_dir is not None:
         result["figures"] = write_figures(policy, env_config, Path(out_dir), seed)

@@ -164,6 +164,10 @@ class PushRecoveryEnv:
         self.heading0 = np.zeros(self.n)
         self.wall_on = np.zeros(self.n, dtype=bool)
         self.push_force = np.zeros(self.n)
+        self.unstable_resets = 0
+        """Times MuJoCo found a bad acceleration and reset a scene's state (every agent of that scene jumps
+        back to the model's initial pose; their results since are invalid)."""
+        self._bad_qacc = [0] * len(self.parts)
         self.from_reference = np.zeros(self.n, dtype=bool)
         """The agent's episode started from a reference state."""
         self._start_heading = np.full(self.n, np.nan)
@@ -298,6 +302,10 @@ class PushRecoveryEnv:
             self.parts[0].sim.control_step()
         else:
             list(self.pool.map(lambda part: part.sim.control_step(), self.parts))
+        for k, part in enumerate(self.parts):
+            count = int(part.sim.scene.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+            self.unstable_resets += count > self._bad_qacc[k]
+            self._bad_qacc[k] = count
         state = self._read()
         self._push_history(state)
         self.episode_step += 1

@@ -375,7 +375,8 @@ class Trainer:
         self.wall_s += elapsed
         out = {f"reward/{c}": float(raw_mean[k]) for k, c in enumerate(COLUMNS)}
         out.update({"reward/total": float((raw_mean * np.asarray(cfg.reward_weights, np.float32)).sum()),
-                    "episode/fall_rate_per_step": float(ro.fell.mean()), "curriculum/force_max_N": ro.force_max,
+                    "episode/fall_rate_per_step": float(ro.fell.mean()),
+                    "episode/unstable_resets": float(self.env.unstable_resets), "curriculum/force_max_N": ro.force_max,
                     "curriculum/survival": ro.survival, "perf/samples_per_s": steps * n / elapsed,
                     "perf/physics_fraction": ro.physics_s / elapsed, "perf/update_fraction": update_s / elapsed,
                     "perf/collect_fraction": ro.collect_s / elapsed, "ppo/std": self._mean_std()})

@@ -39,6 +39,8 @@ class TrialResults:
     """(N,) control step at which the agent fell, -1 where it did not."""
     lift_offs: np.ndarray
     """(N,) times a foot left the ground before the end or the fall (steps, and foot shuffles)."""
+    unstable_resets: int = 0
+    """Times the solver went unstable and MuJoCo reset a scene (its trials are then invalid; should be 0)."""
 
 
 def grid(angles: Sequence[float], forces: Sequence[float], durations: Sequence[float]) -> tuple[np.ndarray, ...]:
@@ -70,7 +72,11 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
         energy = np.zeros(n)
         com, vel = np.zeros((steps, n, 3)), np.zeros((steps, n, 3))
         for t in range(steps):
-            obs, _, fallen, _, info = env.step(policy(obs))
+            actions = np.asarray(policy(obs), dtype=float)
+            # a fallen agent's result is final: it holds the neutral stance instead of flailing (a policy far
+            # outside its training states can drive the solver unstable, which resets the whole scene)
+            actions[~alive] = 0.0
+            obs, _, fallen, _, info = env.step(actions)
             fall_step[alive & fallen] = t
             now = env.state["foot_contact"]
             lift_offs += np.sum(contact & ~now, axis=1) * alive
@@ -83,7 +89,9 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
             com[t], vel[t] = info["com"], info["com_velocity"]
             if on_step is not None:
                 on_step(env)
+        unstable = env.unstable_resets
     finally:
         env.close()
     return TrialResults(np.asarray(angles, float), np.asarray(forces, float), np.asarray(durations, float), alive,
-                        np.rad2deg(heading), 100.0 * sliding, energy, com, vel, fall_step, lift_offs)
+                        np.rad2deg(heading), 100.0 * sliding, energy, com, vel, fall_step, lift_offs,
+                        unstable)
