@@ -267,7 +267,9 @@ class PushRecoveryEnv:
             mujoco.mj_step1(scene.model, data)
         self.episode_step[ids] = 0
         self.from_reference[ids] = from_ref
-        self._start_heading[ids] = np.where(from_ref, self.reference.heading0[ref_idx] if from_ref.any() else 0.0, np.nan)
+        self._start_heading[ids] = np.nan
+        if from_ref.any():
+            self._start_heading[ids[from_ref]] = self.reference.heading0[ref_idx[from_ref]]
         self.wall_on[ids] = p["wall"]
         self.push_force[ids] = p["force"]
 
