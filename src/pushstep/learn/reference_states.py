@@ -66,10 +66,14 @@ def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], wal
     return ReferenceStates(np.concatenate(qs), np.concatenate(vs), np.concatenate(h0), np.concatenate(ws))
 
 
+def clip_states(clips: Sequence) -> ReferenceStates:
+    """Start states of :class:`pushstep.motion.clip.Clip` objects (wall flag from their metadata)."""
+    return reference_states([c.qpos for c in clips], [c.fps for c in clips],
+                            [c.meta.wall_distance_m is not None for c in clips])
+
+
 def packaged_reference_states() -> ReferenceStates:
     """Start states from the packaged reference dataset (``pushstep/data/motions``)."""
     from pushstep.motion.synth import load_dataset
 
-    clips = load_dataset()
-    return reference_states([c.qpos for c in clips], [c.fps for c in clips],
-                            [c.meta.wall_distance_m is not None for c in clips])
+    return clip_states(load_dataset())

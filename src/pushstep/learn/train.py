@@ -30,7 +30,7 @@ from pushstep.learn.envs import DISC_FRAMES, EnvConfig, PushRecoveryEnv
 from pushstep.learn.features import reference_windows, sway_clips
 from pushstep.learn.nets import Actor, ActorConfig, CriticConfig, MultiCritic
 from pushstep.learn.ppo import PPOBatch, PPOConfig, PPOUpdater
-from pushstep.learn.reference_states import ReferenceStates, reference_states
+from pushstep.learn.reference_states import ReferenceStates, clip_states, reference_states
 from pushstep.learn.rewards import WEIGHTS
 from pushstep.learn.trials import grid, run_trials
 
@@ -179,14 +179,12 @@ def load_reference(config: TrainConfig) -> tuple[np.ndarray, ReferenceStates, st
         from pushstep.motion.clip import load_clip
 
         clips = [load_clip(p) for p in paths]
-        qpos, fps = [c.qpos for c in clips], [c.fps for c in clips]
-        walls = [c.meta.wall_distance_m is not None for c in clips]
-        source = f"{len(clips)} clips from {folder}"
-    else:
-        qpos = sway_clips()
-        fps, walls = [30.0] * len(qpos), [False] * len(qpos)
-        source = f"synthetic sway ({len(qpos)} clips; no *.npz in {folder})"
-    return reference_windows(qpos, fps, hz, DISC_FRAMES), reference_states(qpos, fps, walls), source
+        windows = reference_windows([c.qpos for c in clips], [c.fps for c in clips], hz, DISC_FRAMES)
+        return windows, clip_states(clips), f"{len(clips)} clips from {folder}"
+    qpos = sway_clips()
+    fps = [30.0] * len(qpos)
+    return reference_windows(qpos, fps, hz, DISC_FRAMES), reference_states(qpos, fps, [False] * len(qpos)), \
+        f"synthetic sway ({len(qpos)} clips; no *.npz in {folder})"
 
 
 # ----- the trainer ------------------------------------------------------------------------------------
