@@ -24,7 +24,7 @@ from pushstep.motion.clip import Clip, ClipMeta, load_clip, save_clip
 from pushstep.motion.ik import SOLE_CENTRE, TOE_LINE, FootTask, IKConfig, LegIK, yaw_pitch_matrix
 from pushstep.motion.lipm import BalanceConfig, BalanceTrajectory, simulate_push
 
-SYNTH_VERSION = "synth:v1"
+SYNTH_VERSION = "synth:v2"
 
 
 @dataclass(frozen=True)
@@ -65,8 +65,11 @@ class SynthConfig:
     """Arms move opposite to the CoM velocity (degrees per m/s)."""
     hand_wall_clearance_m: float = 0.03
     """Fingertips stop this far before the wall (elbows flex to brace)."""
-    leg_reach_m: float = 0.90
-    """Hip-to-sole distance the pelvis target allows (full extension is 0.93 m; keep a little knee bend)."""
+    leg_reach_m: float = 0.925
+    """Hip-to-sole distance the pelvis target allows (full extension is 0.93 m; keep a little knee bend).
+    0.925 m gives a quiet stance of knee 12, hip 5, ankle 6 deg, near the humanoid's neutral pose, as in human
+    quiet standing. v1's 0.90 m (knee 30 deg) let the discriminator tell any upright policy from the clips
+    by posture alone, so r_imit sat at -1 (issue 4)."""
     hip_half_width_m: float = 0.09
     """Lateral hip offset from the CoM used for that reach."""
     hip_below_pelvis_m: float = 0.032
