@@ -26,7 +26,7 @@ def test_step_shapes_time_out_and_bootstrap_obs():
         truncated_any |= trunc.any()
     assert truncated_any and not term.any()
     assert (env.episode_step == 0).all()  # auto-reset after the time-out
-    assert not np.allclose(info["final_obs"], obs) or True
+    assert info["final_obs"].shape == obs.shape and np.isfinite(info["final_obs"]).all()
     env.close()
 
 
@@ -97,11 +97,33 @@ def test_reference_windows_match_simulated_windows_of_same_pose():
     env.close()
 
 
+def test_action_smoothing_is_a_first_order_low_pass_from_the_start_pose():
+    alpha = 0.6
+    env = small_env(no_push_probability=1.0, joint_noise_rad=0.0, action_smoothing=alpha)
+    env.reset()
+    start = env.prev_targets.copy()
+    actions = np.full((4, env.act_dim), 0.1)
+    goal = env.targets(actions)
+    for k in range(1, 4):
+        env.step(actions)
+        np.testing.assert_allclose(env.prev_targets, goal + alpha ** k * (start - goal), atol=1e-12)
+    env.reset_agents(np.array([1]))
+    np.testing.assert_allclose(env.prev_targets[1], start[1])  # a new episode starts from its start pose
+    env.close()
+    plain = small_env(no_push_probability=1.0)
+    plain.reset()
+    plain.step(actions)
+    np.testing.assert_allclose(plain.prev_targets, plain.targets(actions))
+    plain.close()
+
+
 def test_config_validation():
     with pytest.raises(ValueError):
         EnvConfig(n_envs=5, n_scenes=2)
     with pytest.raises(ValueError):
         EnvConfig(push_force_N=(200.0, 70.0))
+    with pytest.raises(ValueError, match="action_smoothing"):
+        EnvConfig(action_smoothing=1.0)
 
 
 def test_curriculum_needs_enough_episodes_and_moves_both_ways():

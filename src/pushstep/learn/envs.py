@@ -85,6 +85,11 @@ class EnvConfig:
     action_scale: float = 1.0
     """Targets are neutral pose + action * scale * half joint range (clipped to the range): action 0 holds
     the neutral stance."""
+    action_smoothing: float = 0.0
+    """PD target = smoothing * previous target + (1 - smoothing) * the action's target (a first-order
+    low-pass; the previous target starts at the episode's start pose). 0 applies actions as they are. The
+    exploration noise of a Gaussian policy is white: at 30 Hz on this stiff body it makes the feet chatter
+    (about 10 lift-offs per second at std 0.08) and fells the noisy policy at pushes its mean survives."""
     timestep_s: float = 1.0 / 120.0
     """Physics step."""
     control_hz: float = 30.0
@@ -95,6 +100,8 @@ class EnvConfig:
     def __post_init__(self) -> None:
         if self.n_envs < 1 or self.n_scenes < 1 or self.n_envs % self.n_scenes:
             raise ValueError("n_envs must be a positive multiple of n_scenes")
+        if not 0.0 <= self.action_smoothing < 1.0:
+            raise ValueError(f"action_smoothing must be in [0, 1), got {self.action_smoothing!r}")
         for name in ("push_angle_deg", "push_force_N", "push_duration_s", "push_onset_s"):
             lo, hi = getattr(self, name)
             if not lo <= hi:
@@ -164,6 +171,8 @@ class PushRecoveryEnv:
         self.heading0 = np.zeros(self.n)
         self.wall_on = np.zeros(self.n, dtype=bool)
         self.push_force = np.zeros(self.n)
+        self.prev_targets = np.tile(sk.neutral_qpos[7:], (self.n, 1))
+        """(N, J) PD targets of the last control step (the low-pass state of ``action_smoothing``)."""
         self.unstable_resets = 0
         """Times MuJoCo found a bad acceleration and reset a scene's state (every agent of that scene jumps
         back to the model's initial pose; their results since are invalid)."""
@@ -252,6 +261,7 @@ class PushRecoveryEnv:
             data.qpos[index.qpos[local]] = qpos
             data.qvel[index.qvel[local]] = qvel
             data.ctrl[index.actuator[local]] = qpos[:, 7:]
+            self.prev_targets[ids[mask]] = qpos[:, 7:]
             data.xfrc_applied[index.body[local]] = 0.0
             sim.applied_impulse[local] = 0.0
             pushes_ = sim.pushes
@@ -298,6 +308,10 @@ class PushRecoveryEnv:
         obs_dim) the observation before the reset (meaningful where truncated), and per-agent measures
         (``com``, ``com_velocity``, ``kinetic_energy``, ``sliding_m``, ``heading_dev``, ``fallen``)."""
         targets = self.targets(np.asarray(actions, dtype=float))
+        smoothing = self.config.action_smoothing
+        if smoothing > 0.0:
+            targets = smoothing * self.prev_targets + (1.0 - smoothing) * targets
+        self.prev_targets = targets
         for part in self.parts:
             part.sim.set_targets(targets[part.ids])
         if self.pool is None:

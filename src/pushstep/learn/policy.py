@@ -44,6 +44,14 @@ def load_controller(path: str | Path) -> Callable:
         obs = observation(history["pos"], history["rot"], history["lin"], history["ang"])
         with torch.no_grad():
             action = actor.distribution(torch.from_numpy(obs)).mean.numpy()
-        return targets_from_actions(action, env_config.action_scale)
+        targets = targets_from_actions(action, env_config.action_scale)
+        smoothing = env_config.action_smoothing
+        if smoothing > 0.0:  # the training env's low-pass, starting from the targets the scene holds
+            previous = history.get("targets")
+            if previous is None:
+                previous = sim.scene.data.ctrl[sim.scene.index.actuator].reshape(targets.shape)
+            targets = smoothing * previous + (1.0 - smoothing) * targets
+            history["targets"] = targets
+        return targets
 
     return control

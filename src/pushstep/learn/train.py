@@ -380,6 +380,8 @@ class Trainer:
                     "perf/collect_fraction": ro.collect_s / elapsed, "ppo/std": self._mean_std()})
         out.update({f"ppo/{k}": v for k, v in stats.items() if not k.startswith("value_loss_")})
         out.update({f"disc/{k}": v for k, v in disc_stats.items()})
+        # Share of policy windows whose r_imit is clamped at -1: there the imitation term gives no gradient.
+        out["disc/fake_saturated_fraction"] = float((r_imit <= -0.99).float().mean())
         return out
 
     def iteration(self) -> dict[str, float]:
