@@ -70,3 +70,34 @@ def test_calibration_keeps_separable_fakes_at_the_margin():
     # calibrated: the median fake sits at the margin, so a good part of the fakes keeps a graded reward
     assert abs(calibrated.median().item() + 1.0) < 0.25
     assert (calibrated > -0.99).float().mean().item() > 0.25
+
+
+def _thin_manifold(batch: int, spread: float) -> torch.Tensor:
+    """Windows whose first feature is ``spread`` * N(0, 1) (the reference: 0, a feature the clips never vary)."""
+    windows = torch.randn(batch, 5, 3)
+    windows[..., 0] *= spread
+    return windows
+
+
+def _train_thin(noise: float, steps: int = 300) -> Discriminator:
+    torch.manual_seed(3)
+    disc = Discriminator(3, window=5, config=DiscriminatorConfig(hidden=(64, 32), ensemble=8, instance_noise=noise))
+    optimizer = torch.optim.Adam(disc.parameters(), lr=3e-3)
+    for _ in range(steps):
+        real, fake = _thin_manifold(128, 0.0), _thin_manifold(128, 0.5)
+        disc.update_normalizer(real, fake)
+        loss, _ = disc.loss(real, fake)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    return disc
+
+
+def test_instance_noise_keeps_a_thin_reference_manifold_from_saturating_the_reward():
+    fake = _thin_manifold(1024, 0.5)
+    plain, noisy = _train_thin(0.0).reward(fake), _train_thin(1.0).reward(fake)
+    # without noise the discriminator rejects nearly every fake: it only has to notice that feature 0 moves
+    assert (plain <= -0.99).float().mean().item() > 0.5
+    # with noise the small deviations are not decisive: the reward stays graded and closer to the reference's
+    assert (noisy <= -0.99).float().mean().item() < 0.2
+    assert noisy.mean().item() > plain.mean().item() + 0.5

@@ -25,6 +25,12 @@ class DiscriminatorConfig:
     """Weight of the gradient penalty (lambda_gp)."""
     input_clip: float = 5.0
     """Normalised inputs are clamped to +-input_clip."""
+    instance_noise: float = 0.0
+    """Std of Gaussian noise added to the normalised real and fake windows in the loss ("instance noise"), not
+    to the reward's input. Our generated clips hold some features almost constant (trunk and head roll vary
+    by ~0.001 against the policy's ~0.02-0.05) and move without frame-to-frame jitter (second differences
+    5.7x smaller than the noisy policy's): a noiseless discriminator separates on those alone and the reward
+    saturates at -1. Differences below the noise level stop being decisive. 0 = none (ICCGAN)."""
     calibration_weight: float = 0.0
     """Weight of the margin-overshoot penalty ``mean(relu(D(real) - 1)) + mean(relu(-1 - D(fake)))``. The hinge
     alone leaves outputs beyond the margins free: with a reference set the policy cannot match exactly (our
@@ -73,7 +79,7 @@ class Discriminator(nn.Module):
         self.input_norm.update(self._flatten(fake))
 
     def loss(self, real: torch.Tensor, fake: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
-        """Hinge loss with gradient penalty (and the optional calibration term of the config).
+        """Hinge loss with gradient penalty (and the optional calibration and instance-noise terms of the config).
 
         ``mean(relu(1 - D(real))) + mean(relu(1 + D(fake))) + gp_weight * mean((|grad D(x_hat)| - 1)^2)``,
         the means running over batch and ensemble. ``x_hat`` interpolates uniformly at random between
@@ -88,6 +94,9 @@ class Discriminator(nn.Module):
         fake_n = self.input_norm(self._flatten(fake.detach()))
         if real_n.shape != fake_n.shape:
             raise ValueError("real and fake batches must have the same shape")
+        if self.config.instance_noise > 0.0:
+            real_n = real_n + self.config.instance_noise * torch.randn_like(real_n)
+            fake_n = fake_n + self.config.instance_noise * torch.randn_like(fake_n)
         d_real = self.scores(real_n)
         d_fake = self.scores(fake_n)
         hinge = torch.relu(1.0 - d_real).mean() + torch.relu(1.0 + d_fake).mean()
