@@ -1,3 +1,4 @@
+import dataclasses
 import os
 import signal
 import subprocess
@@ -9,7 +10,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from pushstep.learn.train import config_to_toml, load_config, train_pretrain
+from pushstep.learn.train import config_to_toml, load_config, saved_config, train_pretrain
 
 torch.set_num_threads(1)
 SMOKE = Path(__file__).resolve().parents[1] / "configs" / "pretrain-smoke.toml"
@@ -91,3 +92,12 @@ def test_init_from_continues_counters_and_records_lineage(tmp_path, capsys):
     wider = replace(second, actor=replace(second.actor, hidden=(32, 32)))
     with pytest.raises(ValueError, match="network shapes"):
         train_pretrain(wider, tmp_path / "c", progress=False, init_from=tmp_path / "a" / "checkpoint.pt")
+
+
+def test_saved_config_keeps_the_behaviour_of_runs_older_than_a_key():
+    values = dataclasses.asdict(load_config(None))
+    assert values["env"]["action_smoothing"] > 0 and values["disc"]["instance_noise"] > 0  # today's defaults
+    del values["env"]["action_smoothing"], values["disc"]["instance_noise"]
+    old = saved_config(values)
+    assert old.env.action_smoothing == 0.0 and old.disc.instance_noise == 0.0
+    assert saved_config(dataclasses.asdict(load_config(None))) == load_config(None)

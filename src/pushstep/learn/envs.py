@@ -389,7 +389,7 @@ class PushRecoveryEnv:
                          "contype": m.geom_contype.copy(), "conaffinity": m.geom_conaffinity.copy(),
                          "group": m.geom_group.copy()})
         keep = ("force_max", "episode_step", "heading0", "wall_on", "push_force", "from_reference", "_finished", "hist_pos",
-                "hist_rot", "hist_lin", "hist_ang", "prev_feet", "prev_contact", "state")
+                "hist_rot", "hist_lin", "hist_ang", "prev_feet", "prev_contact", "prev_targets", "state")
         return {"sims": sims, "rng": self.rng.bit_generator.state,
                 **{k: _copy(getattr(self, k)) for k in keep}}
 
@@ -410,6 +410,8 @@ class PushRecoveryEnv:
             mujoco.mj_step1(m, d)
             part.sim.last_contacts = contact_table(part.sim.scene)
         self.rng.bit_generator.state = state["rng"]
+        if "prev_targets" not in state:  # saved before the low-pass existed: the scene's controls are the targets
+            self.prev_targets = np.concatenate([p.sim.scene.data.ctrl[p.sim.scene.index.actuator] for p in self.parts])
         for k, v in state.items():
             if k not in ("sims", "rng"):
                 setattr(self, k, _copy(v))

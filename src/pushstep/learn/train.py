@@ -49,7 +49,7 @@ class TrainConfig:
     """Seeds torch, numpy and the environment."""
     total_samples: int = 60_000_000
     """Sample budget: training stops after this many environment steps."""
-    steps_per_iter: int = 32
+    steps_per_iter: int = 64
     """Control steps per environment per iteration (samples per iteration = steps_per_iter * n_envs)."""
     torch_threads: int = 1
     """Torch intra-op threads (the physics threads are idle while torch runs)."""
@@ -81,17 +81,20 @@ class TrainConfig:
     """Reward of every column on the step that ends in a fall (as ICCGAN). Without it a column whose reward
     is ~0 for the policy (the imitation term once the discriminator wins) carries no survival signal, yet its
     standardised advantage keeps 60% of the weight."""
-    env: EnvConfig = field(default_factory=lambda: EnvConfig(reference_start_probability=0.5))
-    """The training environment (half the episodes start from reference-clip states)."""
+    env: EnvConfig = field(default_factory=lambda: EnvConfig(reference_start_probability=0.5, action_smoothing=0.5))
+    """The training environment (half the episodes start from reference-clip states; PD targets low-passed)."""
     ppo: PPOConfig = field(default_factory=lambda: PPOConfig(
-        epochs=3, minibatch_size=512, actor_lr=1e-5, critic_lr=3e-4, actor_lr_min=1e-6, gamma=0.97))
-    """PPO hyper-parameters (gamma 0.97: a fall shows ~1 s after the push; 0.95 looks ~0.7 s ahead)."""
-    actor: ActorConfig = field(default_factory=lambda: ActorConfig(hidden=(256, 256), init_std=0.03, max_std=0.3))
-    """Policy network."""
+        epochs=5, minibatch_size=1024, actor_lr=1e-4, critic_lr=3e-4, actor_lr_min=1e-6, gamma=0.97))
+    """PPO hyper-parameters (gamma 0.97: a fall shows ~1 s after the push; 0.95 looks ~0.7 s ahead). The actor
+    lr is KL-adapted from 1e-4 (it settles at 3-8e-6)."""
+    actor: ActorConfig = field(default_factory=lambda: ActorConfig(hidden=(256, 256), init_std=0.08, min_std=0.02,
+                                                                   max_std=0.3))
+    """Policy network (exploration std 0.08: at 0.03 the KL-adapted lr sat at 3-5e-6 and learning crawled)."""
     critic: CriticConfig = field(default_factory=lambda: CriticConfig(hidden=(256, 256)))
     """Multi-critic value network."""
-    disc: DiscriminatorConfig = field(default_factory=lambda: DiscriminatorConfig(hidden=(256, 128)))
-    """Discriminator network (plain hinge; DiscriminatorConfig.calibration_weight says why not calibrated)."""
+    disc: DiscriminatorConfig = field(default_factory=lambda: DiscriminatorConfig(hidden=(256, 128), instance_noise=0.5))
+    """Discriminator network (hinge with instance noise; DiscriminatorConfig.calibration_weight says why not
+    calibrated)."""
 
     @property
     def samples_per_iter(self) -> int:
@@ -119,6 +122,19 @@ def _replace_nested(default: Any, values: dict[str, Any], where: str) -> Any:
 
 def config_from_dict(values: dict[str, Any]) -> TrainConfig:
     return _replace_nested(TrainConfig(), values, "root")
+
+
+ADDED_LATER: dict[tuple[str, str], Any] = {("env", "action_smoothing"): 0.0, ("disc", "instance_noise"): 0.0}
+"""Keys newer than some saved runs, with the value that reproduces a run saved before the key existed (today's
+defaults differ)."""
+
+
+def saved_config(values: dict[str, Any]) -> TrainConfig:
+    """The config of a saved run (a checkpoint's ``config`` dict): keys it predates take their old value."""
+    values = copy.deepcopy(values)
+    for (section, key), old_value in ADDED_LATER.items():
+        values.setdefault(section, {}).setdefault(key, old_value)
+    return config_from_dict(values)
 
 
 def load_config(path: str | Path | None) -> TrainConfig:
@@ -477,7 +493,7 @@ def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = Fals
     trainer = Trainer(config)
     if resume and ckpt_path.exists():
         state = load_checkpoint(ckpt_path)
-        saved = config_from_dict(state["config"])
+        saved = saved_config(state["config"])
         if dataclasses.replace(saved, **{k: getattr(config, k) for k in RESUME_MAY_CHANGE}) != config:
             raise ValueError(f"config differs from {ckpt_path}'s beyond {', '.join(RESUME_MAY_CHANGE)}; "
                              f"its config is in {out / 'config.toml'}")
