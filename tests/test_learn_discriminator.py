@@ -45,13 +45,13 @@ def test_reward_range_and_gradient_penalty():
     assert math.isclose(loss.item(), hinge_only + 10.0 * stats["gp"], rel_tol=1e-5)
 
 
-def _train(calibration: float, steps: int = 300) -> Discriminator:
-    torch.manual_seed(2)
-    disc = Discriminator(3, window=5, config=DiscriminatorConfig(hidden=(64, 32), ensemble=8,
-                                                                 calibration_weight=calibration))
+def _train(real_windows, fake_windows, seed: int, steps: int = 300, **config) -> Discriminator:
+    """A small discriminator trained on batches drawn from ``real_windows(n)`` and ``fake_windows(n)``."""
+    torch.manual_seed(seed)
+    disc = Discriminator(3, window=5, config=DiscriminatorConfig(hidden=(64, 32), ensemble=8, **config))
     optimizer = torch.optim.Adam(disc.parameters(), lr=3e-3)
     for _ in range(steps):
-        real, fake = _windows(128, 3.0), _windows(128, -3.0)  # far apart: the hinge is satisfied early
+        real, fake = real_windows(128), fake_windows(128)
         disc.update_normalizer(real, fake)
         loss, _ = disc.loss(real, fake)
         optimizer.zero_grad()
@@ -60,9 +60,14 @@ def _train(calibration: float, steps: int = 300) -> Discriminator:
     return disc
 
 
+def _far_apart(calibration: float) -> Discriminator:
+    # real and fake far apart: the hinge is satisfied early
+    return _train(lambda n: _windows(n, 3.0), lambda n: _windows(n, -3.0), seed=2, calibration_weight=calibration)
+
+
 def test_calibration_keeps_separable_fakes_at_the_margin():
     fake = _windows(1024, -3.0)
-    plain_disc, calibrated_disc = _train(0.0), _train(1.0)
+    plain_disc, calibrated_disc = _far_apart(0.0), _far_apart(1.0)
     with torch.no_grad():
         plain, calibrated = plain_disc(fake).mean(-1), calibrated_disc(fake).mean(-1)
     # plain hinge: outputs overshoot the margin and the clamped reward saturates at -1 for nearly every fake
@@ -79,23 +84,13 @@ def _thin_manifold(batch: int, spread: float) -> torch.Tensor:
     return windows
 
 
-def _train_thin(noise: float, steps: int = 300) -> Discriminator:
-    torch.manual_seed(3)
-    disc = Discriminator(3, window=5, config=DiscriminatorConfig(hidden=(64, 32), ensemble=8, instance_noise=noise))
-    optimizer = torch.optim.Adam(disc.parameters(), lr=3e-3)
-    for _ in range(steps):
-        real, fake = _thin_manifold(128, 0.0), _thin_manifold(128, 0.5)
-        disc.update_normalizer(real, fake)
-        loss, _ = disc.loss(real, fake)
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-    return disc
+def _thin(noise: float) -> Discriminator:
+    return _train(lambda n: _thin_manifold(n, 0.0), lambda n: _thin_manifold(n, 0.5), seed=3, instance_noise=noise)
 
 
 def test_instance_noise_keeps_a_thin_reference_manifold_from_saturating_the_reward():
     fake = _thin_manifold(1024, 0.5)
-    plain, noisy = _train_thin(0.0).reward(fake), _train_thin(1.0).reward(fake)
+    plain, noisy = _thin(0.0).reward(fake), _thin(1.0).reward(fake)
     # without noise the discriminator rejects nearly every fake: it only has to notice that feature 0 moves
     assert (plain <= -0.99).float().mean().item() > 0.5
     # with noise the small deviations are not decisive: the reward stays graded and closer to the reference's
