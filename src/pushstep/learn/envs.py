@@ -308,9 +308,7 @@ class PushRecoveryEnv:
         obs_dim) the observation before the reset (meaningful where truncated), and per-agent measures
         (``com``, ``com_velocity``, ``kinetic_energy``, ``sliding_m``, ``heading_dev``, ``fallen``)."""
         targets = self.targets(np.asarray(actions, dtype=float))
-        smoothing = self.config.action_smoothing
-        if smoothing > 0.0:
-            targets = smoothing * self.prev_targets + (1.0 - smoothing) * targets
+        targets = low_pass(self.prev_targets, targets, self.config.action_smoothing)
         self.prev_targets = targets
         for part in self.parts:
             part.sim.set_targets(targets[part.ids])
@@ -419,6 +417,11 @@ class PushRecoveryEnv:
     def close(self) -> None:
         if self.pool is not None:
             self.pool.shutdown()
+
+
+def low_pass(previous: np.ndarray, targets: np.ndarray, smoothing: float) -> np.ndarray:
+    """``EnvConfig.action_smoothing``'s filter: smoothing * previous + (1 - smoothing) * targets."""
+    return targets if smoothing == 0.0 else smoothing * previous + (1.0 - smoothing) * targets
 
 
 def targets_from_actions(actions: np.ndarray, action_scale: float = 1.0) -> np.ndarray:

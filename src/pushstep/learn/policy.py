@@ -13,7 +13,7 @@ import numpy as np
 import torch
 
 from pushstep.body.skeleton import skeleton
-from pushstep.learn.envs import OBS_FRAMES, read_scene, targets_from_actions
+from pushstep.learn.envs import OBS_FRAMES, low_pass, read_scene, targets_from_actions
 from pushstep.learn.observations import observation
 
 SHIPPED = Path(__file__).resolve().parents[3] / "policies" / "pretrain.pt"
@@ -45,13 +45,11 @@ def load_controller(path: str | Path) -> Callable:
         with torch.no_grad():
             action = actor.distribution(torch.from_numpy(obs)).mean.numpy()
         targets = targets_from_actions(action, env_config.action_scale)
-        smoothing = env_config.action_smoothing
-        if smoothing > 0.0:  # the training env's low-pass, starting from the targets the scene holds
-            previous = history.get("targets")
-            if previous is None:
-                previous = sim.scene.data.ctrl[sim.scene.index.actuator].reshape(targets.shape)
-            targets = smoothing * previous + (1.0 - smoothing) * targets
-            history["targets"] = targets
-        return targets
+        # the training env's low-pass, starting from the targets the scene holds
+        previous = history.get("targets")
+        if previous is None:
+            previous = sim.scene.data.ctrl[sim.scene.index.actuator]
+        history["targets"] = low_pass(previous, targets, env_config.action_smoothing)
+        return history["targets"]
 
     return control
