@@ -6,7 +6,8 @@ import pytest
 
 from pushstep.motion.check import check_clip, check_clips
 from pushstep.motion.clip import stance_clip
-from pushstep.motion.synth import clip_paths, load_dataset, shipped_dataset_dir
+from pushstep.motion.lipm import BalanceConfig
+from pushstep.motion.synth import clip_paths, load_dataset, quality_faults, shipped_dataset_dir
 
 
 @pytest.fixture(scope="module")
@@ -30,11 +31,23 @@ def test_shipped_dataset_is_physically_plausible(report):
     assert report["step_length_monotonic_per_angle"] and report["step_length_impulse_correlation"] > 0.5
     assert report["xcom_margin_m"] > 0
     assert report["min_step_onset_after_push_s"] >= 0.3 - 1e-9
-    assert 1 <= report["max_recovery_steps"] <= 2
-    # Small pushes are absorbed in place, large ones need a step.
-    per = {(r["push_angle_deg"], r["force_N"], r["wall"]): r for r in report["per_clip"]}
+    assert 1 <= report["max_recovery_steps"] <= BalanceConfig().max_recovery_steps
+    # Small shoves are absorbed in place, large ones need a step.
+    per = {(r["push_angle_deg"], r["force_N"], r["wall"]): r for r in report["per_clip"] if r["duration_s"] == 0.2}
     assert per[(0.0, 70.0, False)]["recovery_steps"] == 0
     assert all(per[(a, 200.0, w)]["recovery_steps"] >= 1 for a in (0.0, 90.0, 180.0, 270.0) for w in (False, True))
+
+
+def test_shipped_dataset_has_sustained_pushes(report):
+    assert report["durations_s"] == [0.2, 1.0]
+    sustained = [r for r in report["per_clip"] if r["duration_s"] == 1.0]
+    assert len(sustained) >= 16
+    # 70 N held for 1 s (70 N s) needs a step in most directions (not along the diagonals, where the base of
+    # support is longest); as a 0.2 s shove (14 N s) it needs none
+    held = [r for r in sustained if r["force_N"] == 70.0]
+    shoves = [r for r in report["per_clip"] if r["duration_s"] == 0.2 and r["force_N"] == 70.0]
+    assert len(held) == 16 and sum(r["recovery_steps"] >= 1 for r in held) >= 12
+    assert all(r["recovery_steps"] == 0 for r in shoves)
 
 
 def test_check_sees_sinking_and_sliding_feet():
@@ -46,6 +59,9 @@ def test_check_sees_sinking_and_sliding_feet():
     r = check_clip(bad)
     assert r["max_foot_penetration_m"] == pytest.approx(0.03, abs=1e-6)
     assert r["max_stance_foot_sliding_m"] == pytest.approx(0.05, abs=1e-6)
+    faults = quality_faults(bad)
+    assert len(faults) == 2 and faults[0].startswith("stance sliding") and faults[1].startswith("penetration")
+    assert quality_faults(clip) == []
     angles = clip.joint_angles.copy()
     angles[3, 0] = np.deg2rad(90)  # lumbar flexion beyond its 60 degree limit
     r = check_clip(type(clip)(fps=clip.fps, root_pos=clip.root_pos, root_quat=clip.root_quat, joint_angles=angles))

@@ -20,10 +20,13 @@ def test_registers_on_a_parent_parser():
 def test_build_check_render(tmp_path, capsys):
     out = tmp_path / "ds"
     assert main(["motions", "build", "--out", str(out), "--angles", "180", "--forces", "150",
-                 "--walls", "wall", "--quiet"]) == 0
+                 "--durations", "0.2", "1.3", "--walls", "wall", "--quiet"]) == 0
     clips = sorted(out.glob("*.npz"))
     assert [p.name for p in clips] == ["push_a180_f150_wall.npz"]
-    assert json.loads((out / "index.json").read_text())["clips"][0]["force_N"] == 150
+    index = json.loads((out / "index.json").read_text())
+    assert index["clips"][0]["force_N"] == 150
+    # 150 N for 1.3 s backwards is more than the planner's steps can stop: listed, not written
+    assert index["uncaptured"] == [{"push_angle_deg": 180.0, "force_N": 150.0, "duration_s": 1.3, "wall": True}]
     report_path = tmp_path / "check.json"
     assert main(["motions", "check", str(out), "--json", str(report_path)]) == 0
     report = json.loads(report_path.read_text())

@@ -9,7 +9,7 @@ import pytest
 from pushstep.body.skeleton import skeleton
 from pushstep.motion.check import check_clip
 from pushstep.motion.lipm import BalanceConfig, push_profile, simulate_push
-from pushstep.motion.synth import SynthConfig, synthesize_clip
+from pushstep.motion.synth import SynthConfig, UncapturedPush, clip_name, synthesize_clip
 
 FEET = np.array([[0.058, 0.09], [0.058, -0.09]])
 CFG = BalanceConfig()
@@ -68,6 +68,33 @@ def test_step_length_grows_with_the_push(angle):
         steps = [s for s in _run(angle, force).steps if s.kind == "recovery"]
         lengths.append(np.linalg.norm(steps[0].end - steps[0].start) if steps else 0.0)
     assert lengths[0] > 0 and all(b > a for a, b in zip(lengths, lengths[1:]))
+
+
+def test_sustained_push_leans_into_it_steps_and_closes_after_it_ends():
+    duration, force = 1.0, 110.0
+    tr = _run(0.0, force, duration)
+    assert tr.captured and np.linalg.norm(tr.com_vel[-1]) < 0.01
+    recovery = [s for s in tr.steps if s.kind == "recovery"]
+    closing = [s for s in tr.steps if s.kind == "closing"]
+    assert recovery and len(closing) == 1
+    assert closing[0].t_lift >= 0.5 + duration - 1e-9
+    # Holding against a steady force F needs the CoP ahead of the CoM by F / (m omega0^2) on average.
+    pushed = (tr.t > 0.5 + 0.4) & (tr.t < 0.5 + duration)
+    lead = (tr.cop[pushed] - tr.com[pushed])[:, 0]
+    assert lead.mean() > 0.5 * force / (CFG.mass_kg * CFG.omega0 ** 2)
+
+
+def test_a_push_beyond_the_steps_allowed_is_not_captured():
+    tr = _run(0.0, 200.0, 1.3)
+    assert not tr.captured
+    assert sum(s.kind == "recovery" for s in tr.steps) == CFG.max_recovery_steps
+
+
+def test_uncaptured_push_makes_no_clip_and_names_say_the_duration():
+    with pytest.raises(UncapturedPush):
+        synthesize_clip(0.0, 200.0, False, SynthConfig(), seed=0, duration_s=1.3)
+    assert clip_name(90, 70, False) == "push_a090_f070_open"
+    assert clip_name(90, 70, True, 1.0) == "push_a090_f070_1000ms_wall"
 
 
 @pytest.fixture(scope="module")

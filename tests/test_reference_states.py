@@ -51,3 +51,13 @@ def test_env_starts_from_reference_states_when_asked():
         env.close()
     with pytest.raises(ValueError, match="reference"):
         PushRecoveryEnv(cfg, seed=0)
+
+
+def test_frames_inside_the_push_are_not_start_states():
+    q, _ = _walking_clip(1.0, 0.0, frames=30)
+    ref = reference_states([q], [30.0], [False], [(0.3, 0.6)])
+    times = np.round(ref.qpos[:, 0] / 1.0 * 30.0)  # root x advances 1/30 m per frame: the frame index
+    assert len(ref) == 28 - 10  # interior frames 1..28, minus frames 9..18 (0.3 s <= t <= 0.6 s)
+    assert not np.any((times >= 9) & (times <= 18))
+    with pytest.raises(ValueError, match="push interval"):
+        reference_states([q], [30.0], [False], [])

@@ -42,11 +42,17 @@ def _yaw_of_quat(quat: np.ndarray) -> float:
     return float(yaw_of(mat.reshape(3, 3)))
 
 
-def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], walls: Sequence[bool]) -> ReferenceStates:
-    """Every interior frame (first and last excluded: no central difference) of every clip."""
+def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], walls: Sequence[bool],
+                     pushed_s: Sequence[tuple[float, float] | None] | None = None) -> ReferenceStates:
+    """Every interior frame (first and last excluded: no central difference) of every clip, except the frames
+    inside the clip's push interval ``pushed_s[i] = (start, end)`` seconds: their pose balances a force the
+    training env does not apply (a body leaning into a sustained push falls back without it)."""
     model = load_humanoid_model()
     qs, vs, h0, ws = [], [], [], []
-    for qpos, clip_fps, wall in zip(qpos_clips, fps, walls):
+    pushed_s = pushed_s if pushed_s is not None else [None] * len(qpos_clips)
+    if len(pushed_s) != len(qpos_clips):
+        raise ValueError("reference states: need one push interval (or None) per clip")
+    for qpos, clip_fps, wall, interval in zip(qpos_clips, fps, walls, pushed_s):
         qpos = np.asarray(qpos, float)
         if len(qpos) < 3:
             continue
@@ -57,19 +63,32 @@ def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], wal
             mujoco.mj_differentiatePos(model, vel[k - 1], 2.0 / clip_fps, qpos[k - 1], qpos[k + 1])
         q = qpos[1:-1].copy()
         q[:, :2] -= qpos[0, :2]
-        qs.append(q)
-        vs.append(vel)
-        h0.append(np.full(len(q), _yaw_of_quat(qpos[0, 3:7])))
-        ws.append(np.full(len(q), bool(wall)))
+        keep = np.ones(len(q), dtype=bool)
+        if interval is not None:
+            t = np.arange(1, len(qpos) - 1) / clip_fps
+            keep = (t < interval[0]) | (t > interval[1])
+        qs.append(q[keep])
+        vs.append(vel[keep])
+        h0.append(np.full(int(keep.sum()), _yaw_of_quat(qpos[0, 3:7])))
+        ws.append(np.full(int(keep.sum()), bool(wall)))
     if not qs:
         raise ValueError("reference states: no clip has 3 frames")
     return ReferenceStates(np.concatenate(qs), np.concatenate(vs), np.concatenate(h0), np.concatenate(ws))
 
 
+def push_interval(meta) -> tuple[float, float] | None:
+    """(onset, end) seconds of a clip's push from its metadata, None when it records no push."""
+    if meta.onset_s is None or meta.duration_s is None:
+        return None
+    return float(meta.onset_s), float(meta.onset_s + meta.duration_s)
+
+
 def clip_states(clips: Sequence) -> ReferenceStates:
-    """Start states of :class:`pushstep.motion.clip.Clip` objects (wall flag from their metadata)."""
+    """Start states of :class:`pushstep.motion.clip.Clip` objects (wall flag and push interval from their
+    metadata)."""
     return reference_states([c.qpos for c in clips], [c.fps for c in clips],
-                            [c.meta.wall_distance_m is not None for c in clips])
+                            [c.meta.wall_distance_m is not None for c in clips],
+                            [push_interval(c.meta) for c in clips])
 
 
 def packaged_reference_states() -> ReferenceStates:

@@ -115,6 +115,7 @@ def check_clip(clip: Clip, cfg: CheckConfig = CheckConfig()) -> dict:
         "name": clip.name,
         "push_angle_deg": clip.meta.push_angle_deg,
         "force_N": clip.meta.force_N,
+        "duration_s": clip.meta.duration_s,
         "impulse_Ns": clip.meta.impulse_Ns,
         "wall": clip.meta.wall_distance_m is not None,
         "frames": clip.n_frames,
@@ -153,18 +154,20 @@ def check_clips(clips: list[Clip], cfg: CheckConfig = CheckConfig()) -> dict:
     groups: dict[tuple, list] = {}
     for r in per:
         if r["impulse_Ns"] is not None:
-            groups.setdefault((r["push_angle_deg"], r["wall"]), []).append((r["impulse_Ns"], r["step_length_m"]))
+            groups.setdefault((r["push_angle_deg"], r["wall"], r["duration_s"]), []).append(
+                (r["impulse_Ns"], r["step_length_m"]))
     stepped = [p for p in pairs if p[1] > 0]
     corr = float(np.corrcoef(np.array(stepped).T)[0, 1]) if len(stepped) > 2 else None
     return {
         "clips": len(per),
         "angles": sorted({r["push_angle_deg"] for r in per if r["push_angle_deg"] is not None}),
         "forces_N": sorted({r["force_N"] for r in per if r["force_N"] is not None}),
+        "durations_s": sorted({r["duration_s"] for r in per if r["duration_s"] is not None}),
         "max_foot_penetration_m": max((r["max_foot_penetration_m"] for r in per), default=0.0),
         "max_stance_foot_sliding_m": max((r["max_stance_foot_sliding_m"] for r in per), default=0.0),
         "joint_limit_violations": sum(r["joint_limit_violations"] for r in per),
         "step_length_vs_impulse": pairs,
-        "step_length_monotonic_per_angle": all(_monotone(g) for g in groups.values()),
+        "step_length_monotonic_per_angle": all(_monotone(g) for g in groups.values()),  # per angle, wall, duration
         "step_length_impulse_correlation": corr,
         "xcom_margin_m": min(margins) if margins else None,
         "clips_with_recovery_steps": sum(r["recovery_steps"] > 0 for r in per),

@@ -38,6 +38,10 @@ def _build(args: argparse.Namespace) -> int:
         cfg = replace(cfg, angles_deg=tuple(args.angles))
     if args.forces:
         cfg = replace(cfg, forces_N=tuple(args.forces))
+    if args.durations:
+        if min(args.durations) <= 0:
+            raise ValueError("--durations must be positive seconds")
+        cfg = replace(cfg, push_durations_s=tuple(args.durations))
     if args.walls != "both":
         cfg = replace(cfg, walls=(args.walls == "wall",))
     paths = build_dataset(args.out, cfg, seed=args.seed, progress=progress)
@@ -88,6 +92,7 @@ def add_motions_parser(subparsers: argparse._SubParsersAction) -> argparse.Argum
     p.add_argument("--seed", type=int, default=0, help="seed of the per-clip variation")
     p.add_argument("--angles", type=float, nargs="+", help="push angles, degrees (default 0 45 ... 315)")
     p.add_argument("--forces", type=float, nargs="+", help="push forces, N (default 70 110 150 200)")
+    p.add_argument("--durations", type=float, nargs="+", help="push durations, s (default 0.2 1.0)")
     p.add_argument("--walls", choices=("both", "wall", "open"), default="both", help="wall variants")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_guard(_build))

@@ -8,6 +8,12 @@ a step is planned: weight shifts to the stance foot, the swing foot lifts no ear
 ``step_onset_min_s`` after push onset and lands ``xcom_offset_m`` beyond the XCoM at touchdown (found
 by simulating the single-support phase ahead). A closing step then brings the feet together again.
 Every event happens on a frame boundary so that sampled clips see exact touchdowns.
+
+Sustained pushes (0.7-1.3 s): once felt (after the reaction delay) the CoP command leads by
+``F / (m omega0^2)``, i.e. the body leans into the push; a step placed while the push still acts lands
+further along by the XCoM drift the rest of the push will cause; steps follow one another, alternating
+feet, while the XCoM keeps leaving the support, and the closing step waits until the push has ended.
+A plan whose pendulum is not back at rest when the clip ends is marked ``captured = False``.
 """
 from __future__ import annotations
 
@@ -17,6 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 GRAVITY = 9.81
+CAPTURED_SPEED = 0.05
+"""CoM speed (m/s) below which the pendulum counts as back at rest when the clip ends."""
 # Sole rectangle of our foot, relative to the sole centre (x forward, y left), from humanoid.xml.
 FOOT_HALF_LENGTH = 0.133
 FOOT_HALF_WIDTH = 0.048
@@ -75,8 +83,8 @@ class BalanceConfig:
     """Smallest lateral distance between the two sole centres (feet must not overlap)."""
     stance_width_m: float = 0.18
     """Lateral distance between the sole centres in quiet stance."""
-    max_recovery_steps: int = 2
-    """Recovery steps allowed before the closing step."""
+    max_recovery_steps: int = 6
+    """Recovery steps allowed before the closing step (a sustained push is followed with several steps)."""
     settle_xcom_m: float = 0.06
     """Before the closing step the XCoM must be this close to the leading foot's target."""
     settle_min_s: float = 0.10
@@ -142,6 +150,9 @@ class BalanceTrajectory:
     """Planned steps in time order."""
     feet_rest: np.ndarray
     """(2, 2) sole centres in quiet stance before the push."""
+    captured: bool = True
+    """The pendulum came back to quiet stance (False: the steps allowed could not stop it; such a plan is no
+    recovery and must not become a clip)."""
 
 
 def foot_corners(centre: np.ndarray, shrink: float = 0.0, toe_shrink: float | None = None) -> np.ndarray:
@@ -223,9 +234,12 @@ class _Pendulum:
         return self.x + self.v / self.cfg.omega0
 
     def update(self, force: np.ndarray, target: np.ndarray, hull: np.ndarray, react: bool, dt: float,
-               jump: bool = False) -> None:
+               jump: bool = False, felt_force: np.ndarray | None = None) -> None:
         cfg, w = self.cfg, self.cfg.omega0
         command = self.xcom + cfg.capture_gain * (self.xcom - target) if react else target
+        if react and felt_force is not None:
+            # Leaning into a sustained push: the CoP leads by F / (m omega0^2) so that the XCoM stays put.
+            command = command + felt_force / (cfg.mass_kg * w * w)
         # At touchdown the CoP moves under the landing foot at once (weight acceptance); within a
         # support phase it follows its command with the ankle's lag.
         rate = 1.0 if jump else dt / cfg.cop_lag_s
@@ -254,12 +268,16 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
     max_samples = int((onset_s + 8.0) * cfg.sample_hz)
     end_sample = int(round((onset_s + cfg.no_step_hold_s) * cfg.sample_hz))
     log: dict[str, list] = {k: [] for k in ("com", "vel", "acc", "cop", "force")}
+    captured = False
 
     def frame_ceil(time: float) -> int:
         return int(math.ceil(time * cfg.fps - 1e-9)) * per_frame
 
     def force_at(time: float) -> np.ndarray:
         return force_N * float(push_profile(time, onset_s, duration_s)) * d
+
+    def felt_at(time: float) -> np.ndarray:
+        return force_at(time - cfg.reaction_delay_s)
 
     def hull_of(ids: tuple[int, ...]) -> np.ndarray:
         return support_hull(feet, ids, cfg.cop_margin_m, cfg.toe_margin_m)
@@ -269,15 +287,24 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
         return Step(foot=foot, t_lift=t_lift, t_land=t_lift + round(swing * cfg.fps) / cfg.fps,
                     start=feet[foot].copy(), end=feet[foot].copy(), kind=kind)
 
+    def ongoing_push_shift(t_land: float) -> np.ndarray:
+        # A push still acting at touchdown keeps driving the XCoM: with the CoP fixed at p, the XCoM obeys
+        # xi' = omega0 (xi - p) + F / (m omega0). Capturing it by the push's end needs the foot a further
+        # F / (m omega0^2) (1 - exp(-omega0 tau)) along the push (tau: the push time left after touchdown).
+        tau = max(onset_s + duration_s - t_land, 0.0)
+        w = cfg.omega0
+        return force_at(t_land) / (cfg.mass_kg * w * w) * (1.0 - math.exp(-w * tau))
+
     def place_recovery(step: Step, i: int) -> np.ndarray:
         # Look ahead through the single-support phase to the XCoM at touchdown.
         ghost = body.copy()
         stance = 1 - step.foot
         ghost_hull = hull_of((stance,))
         for j in range(i, int(round(step.t_land * cfg.sample_hz))):
-            ghost.update(force_at(j * dt), target, ghost_hull, True, dt)
+            ghost.update(force_at(j * dt), target, ghost_hull, True, dt, felt_force=felt_at(j * dt))
         xi = ghost.xcom
         step.xcom_at_land = xi.copy()
+        xi = xi + ongoing_push_shift(step.t_land)
         n = np.array([-d[1], d[0]])
         along = xi @ d + cfg.xcom_offset_m
         # Across the push the foot keeps its lane unless the XCoM drifted out of it in single support.
@@ -345,7 +372,8 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
         if phase == "settle":
             waited = t - t_phase
             settled = np.linalg.norm(body.xcom - target) < cfg.settle_xcom_m
-            if waited >= cfg.settle_min_s and (settled or waited >= cfg.settle_max_s):
+            pushed = t < onset_s + duration_s
+            if waited >= cfg.settle_min_s and not pushed and (settled or waited >= cfg.settle_max_s):
                 lead = steps[-1].foot
                 pending = start_step(1 - lead, i + int(round(cfg.preswing_s * cfg.sample_hz)), "closing",
                                      cfg.closing_swing_s)
@@ -364,10 +392,12 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
         log["force"].append(force_at(t))
         if phase in ("stand", "final") and i >= end_sample and i % per_frame == 0:
             log["acc"].append(body.a.copy())
+            captured = bool(np.linalg.norm(body.v) < CAPTURED_SPEED)
             break
-        body.update(force_at(t), target, hull_of(ctrl_contact), react, dt, jump=landed)
+        body.update(force_at(t), target, hull_of(ctrl_contact), react, dt, jump=landed, felt_force=felt_at(t))
         log["acc"].append(body.a.copy())
     n = len(log["com"])
     return BalanceTrajectory(t=np.arange(n) * dt, com=np.array(log["com"]), com_vel=np.array(log["vel"]),
                              com_acc=np.array(log["acc"]), cop=np.array(log["cop"]),
-                             force=np.array(log["force"]), steps=steps, feet_rest=np.array(feet_rest))
+                             force=np.array(log["force"]), steps=steps, feet_rest=np.array(feet_rest),
+                             captured=captured)

@@ -9,6 +9,7 @@ counter-swing against the stepping leg and counterbalance the CoM velocity.
 """
 from __future__ import annotations
 
+import itertools
 import math
 import os
 from dataclasses import dataclass, field, replace
@@ -24,7 +25,9 @@ from pushstep.motion.clip import Clip, ClipMeta, load_clip, save_clip
 from pushstep.motion.ik import SOLE_CENTRE, TOE_LINE, FootTask, IKConfig, LegIK, yaw_pitch_matrix
 from pushstep.motion.lipm import BalanceConfig, BalanceTrajectory, simulate_push
 
-SYNTH_VERSION = "synth:v2"
+SYNTH_VERSION = "synth:v3"
+SHORT_PUSH_S = 0.2
+"""Duration of the short pushes (clip names without a duration field are these)."""
 
 
 @dataclass(frozen=True)
@@ -39,8 +42,10 @@ class SynthConfig:
     """Push force levels."""
     walls: tuple[bool, ...] = (False, True)
     """Variants without and with the wall ahead."""
-    push_duration_s: float = 0.2
-    """How long each push lasts (impulse = force x duration: 14-40 N s)."""
+    push_durations_s: tuple[float, ...] = (SHORT_PUSH_S, 1.0)
+    """Push durations of the grid: short shoves (0.2 s, impulse 14-40 N s) and sustained pushes as in
+    training and evaluation (1.0 s, 70-200 N s). A sustained push that the step planner cannot stop within
+    its recovery steps (``BalanceTrajectory.captured``) yields no clip; the index lists it as uncaptured."""
     onset_s: float = 0.6
     """Quiet stance before the push."""
     wall_distance_m: float = 1.0
@@ -78,6 +83,13 @@ class SynthConfig:
     """IK foot/CoM residual accepted before the pelvis is lowered and the frame solved again."""
     jitter: float = 1.0
     """Scale of the seeded per-clip variation (0 gives identical timing for every seed)."""
+    max_stance_sliding_m: float = 0.01
+    """Quality gate of :func:`build_dataset`: a clip whose stance feet slide further is left out."""
+    max_foot_penetration_m: float = 0.01
+    """Quality gate: a clip whose soles sink deeper is left out."""
+    max_com_plan_deviation_m: float = 0.06
+    """Quality gate: a clip whose CoM strays further from the pendulum's is left out. The leg IK keeps soles
+    flat, so it cannot follow the widest split stances (a long step of a sustained push) and lags the plan."""
 
 
 def _minjerk(s: np.ndarray | float) -> np.ndarray:
@@ -256,14 +268,26 @@ class _ClipBuilder:
         return qpos
 
 
-def clip_name(angle_deg: float, force_N: float, wall: bool) -> str:
-    return f"push_a{int(round(angle_deg)) % 360:03d}_f{int(round(force_N)):03d}_{'wall' if wall else 'open'}"
+class UncapturedPush(ValueError):
+    """The step planner could not bring the pushed body back to rest (no recovery to record)."""
+
+
+def clip_name(angle_deg: float, force_N: float, wall: bool, duration_s: float = SHORT_PUSH_S) -> str:
+    """``push_a{angle}_f{force}[_{ms}ms]_{open|wall}``; the duration field is left out for short pushes."""
+    ms = int(round(duration_s * 1000))
+    span = "" if ms == int(round(SHORT_PUSH_S * 1000)) else f"_{ms:04d}ms"
+    return f"push_a{int(round(angle_deg)) % 360:03d}_f{int(round(force_N)):03d}{span}_{'wall' if wall else 'open'}"
 
 
 def synthesize_clip(angle_deg: float, force_N: float, wall: bool, cfg: SynthConfig = SynthConfig(),
-                    seed: int = 0) -> Clip:
-    """One deterministic push-recovery clip."""
-    rng = np.random.default_rng([seed, int(round(angle_deg * 10)) % 3600, int(round(force_N * 10)), int(wall)])
+                    seed: int = 0, duration_s: float = SHORT_PUSH_S) -> Clip:
+    """One deterministic push-recovery clip; raises :class:`UncapturedPush` where the plan does not recover."""
+    if not duration_s > 0.0:
+        raise ValueError(f"duration_s must be positive, got {duration_s}")
+    key = [seed, int(round(angle_deg * 10)) % 3600, int(round(force_N * 10)), int(wall)]
+    if int(round(duration_s * 1000)) != int(round(SHORT_PUSH_S * 1000)):
+        key.append(int(round(duration_s * 1000)))  # short clips keep the seeds they had before sustained ones
+    rng = np.random.default_rng(key)
     j = cfg.jitter
     balance = replace(cfg.balance, fps=cfg.fps,
                       reaction_delay_s=cfg.balance.reaction_delay_s + j * rng.uniform(-0.005, 0.005),
@@ -273,8 +297,10 @@ def synthesize_clip(angle_deg: float, force_N: float, wall: bool, cfg: SynthConf
     feet_rest = _feet_rest()
     com0 = feet_rest.mean(axis=0) + np.array(balance.com_rest_offset)
     wall_x = float(com0[0] + cfg.wall_distance_m) if wall else None
-    traj = simulate_push(angle_deg, force_N, cfg.push_duration_s, cfg.onset_s, balance, feet_rest,
-                         preferred_foot, wall_x)
+    traj = simulate_push(angle_deg, force_N, duration_s, cfg.onset_s, balance, feet_rest, preferred_foot, wall_x)
+    if not traj.captured:
+        raise UncapturedPush(f"{clip_name(angle_deg, force_N, wall, duration_s)}: the planner's "
+                             f"{balance.max_recovery_steps} recovery steps do not stop the body")
     per_frame = int(round(balance.sample_hz / cfg.fps))
     dt = 1.0 / balance.sample_hz
     acc = _lowpass(traj.com_acc, dt, 0.08)[::per_frame]
@@ -294,7 +320,7 @@ def synthesize_clip(angle_deg: float, force_N: float, wall: bool, cfg: SynthConf
     speed = np.linalg.norm(vel, axis=1)
     pelvis_z = sk.neutral_qpos[2] - cfg.crouch_m * np.clip(speed / 0.6, 0.0, 1.0)
     qpos = _ClipBuilder(cfg).build(traj, upper, wall_x, t, com, pelvis_z)
-    meta = ClipMeta(push_angle_deg=float(angle_deg), force_N=float(force_N), duration_s=cfg.push_duration_s,
+    meta = ClipMeta(push_angle_deg=float(angle_deg), force_N=float(force_N), duration_s=float(duration_s),
                     onset_s=cfg.onset_s, wall_distance_m=cfg.wall_distance_m if wall else None,
                     source=f"{SYNTH_VERSION} seed={seed}",
                     extra={"steps": [s.to_dict() for s in traj.steps], "wall_x": wall_x,
@@ -302,26 +328,57 @@ def synthesize_clip(angle_deg: float, force_N: float, wall: bool, cfg: SynthConf
                            "xcom_offset_m": balance.xcom_offset_m,
                            "planned_com_xy": np.round(com, 4).tolist()})
     return Clip(fps=cfg.fps, root_pos=qpos[:, :3], root_quat=qpos[:, 3:7], joint_angles=qpos[:, 7:],
-                meta=meta, name=clip_name(angle_deg, force_N, wall))
+                meta=meta, name=clip_name(angle_deg, force_N, wall, duration_s))
 
 
 def build_dataset(out_dir: str | os.PathLike, cfg: SynthConfig = SynthConfig(), seed: int = 0,
                   progress=None) -> list[Path]:
-    """Write every clip of the grid to ``out_dir`` plus ``index.json``; returns the clip paths."""
+    """Write every clip of the grid that recovers and passes :func:`quality_faults` to ``out_dir``, plus
+    ``index.json`` (which also lists the uncaptured and the rejected combinations); returns the clip paths."""
     out = Path(out_dir)
-    paths, index = [], []
-    for wall in cfg.walls:
-        for angle in cfg.angles_deg:
-            for force in cfg.forces_N:
-                clip = synthesize_clip(angle, force, wall, cfg, seed)
+    paths, index, uncaptured, rejected = [], [], [], []
+    combos = list(itertools.product(cfg.walls, cfg.push_durations_s, cfg.angles_deg, cfg.forces_N))
+    for done, (wall, duration, angle, force) in enumerate(combos, start=1):
+        try:
+            clip = synthesize_clip(angle, force, wall, cfg, seed, duration)
+        except UncapturedPush:
+            uncaptured.append({"push_angle_deg": angle, "force_N": force, "duration_s": duration, "wall": wall})
+            name = clip_name(angle, force, wall, duration) + " (uncaptured, skipped)"
+        else:
+            faults = quality_faults(clip, cfg)
+            if faults:
+                rejected.append({"push_angle_deg": angle, "force_N": force, "duration_s": duration, "wall": wall,
+                                 "faults": faults})
+                name = f"{clip.name} (rejected: {', '.join(faults)})"
+            else:
                 path = save_clip(out / f"{clip.name}.npz", clip)
                 paths.append(path)
                 index.append({"file": path.name, "push_angle_deg": angle, "force_N": force,
-                              "wall": wall, "frames": clip.n_frames})
-                if progress is not None:
-                    progress(len(paths), len(cfg.angles_deg) * len(cfg.forces_N) * len(cfg.walls), clip.name)
-    write_json(out / "index.json", {"source": f"{SYNTH_VERSION} seed={seed}", "clips": index})
+                              "duration_s": duration, "wall": wall, "frames": clip.n_frames})
+                name = clip.name
+        if progress is not None:
+            progress(done, len(combos), name)
+    write_json(out / "index.json", {"source": f"{SYNTH_VERSION} seed={seed}", "clips": index,
+                                    "uncaptured": uncaptured, "rejected": rejected})
     return paths
+
+
+def quality_faults(clip: Clip, cfg: SynthConfig = SynthConfig()) -> list[str]:
+    """Which of the config's quality gates ``clip`` fails (empty: it may join the dataset)."""
+    from pushstep.motion.check import check_clip
+
+    report = check_clip(clip)
+    faults = []
+    if report["max_stance_foot_sliding_m"] > cfg.max_stance_sliding_m:
+        faults.append(f"stance sliding {report['max_stance_foot_sliding_m']:.3f} m")
+    if report["max_foot_penetration_m"] > cfg.max_foot_penetration_m:
+        faults.append(f"penetration {report['max_foot_penetration_m']:.3f} m")
+    deviation = report["max_com_plan_deviation_m"]
+    if deviation is not None and deviation > cfg.max_com_plan_deviation_m:
+        faults.append(f"CoM off the plan by {deviation:.3f} m")
+    if report["any_nan"]:
+        faults.append("NaN")
+    return faults
 
 
 def shipped_dataset_dir() -> Path:
