@@ -101,3 +101,17 @@ def test_saved_config_keeps_the_behaviour_of_runs_older_than_a_key():
     old = saved_config(values)
     assert old.env.action_smoothing == 0.0 and old.disc.instance_noise == 0.0
     assert saved_config(dataclasses.asdict(load_config(None))) == load_config(None)
+
+
+def test_ship_makes_a_run_policy_loadable_with_config_and_curve(tmp_path):
+    from pushstep.cli import main
+    from pushstep.learn.policy import load_controller
+
+    train_pretrain(smoke(2 * 8 * 32), tmp_path / "run", progress=False)
+    assert main(["train", "ship", str(tmp_path / "run"), "--out", str(tmp_path / "policies")]) == 0
+    shipped = tmp_path / "policies"
+    assert (shipped / "pretrain.pt").read_bytes() == (tmp_path / "run" / "policy.pt").read_bytes()
+    assert load_config(shipped / "pretrain.toml") == smoke(2 * 8 * 32)
+    assert (shipped / "pretrain_curve.png").stat().st_size > 1000
+    assert callable(load_controller(shipped / "pretrain.pt"))
+    assert main(["train", "ship", str(tmp_path / "nothing"), "--out", str(shipped)]) == 2

@@ -18,8 +18,16 @@ def _train_pretrain(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train_ship(args: argparse.Namespace) -> int:
+    from pushstep.learn.ship import ship_policy
+
+    written = ship_policy(args.run_dir, args.out)
+    print(" ".join(str(path) for path in written.values()))
+    return 0
+
+
 def add_train_parser(subparsers) -> argparse.ArgumentParser:
-    """``train pretrain [--config F] --out RUN_DIR [--resume]``."""
+    """``train pretrain [--config F] --out RUN_DIR [--resume]`` and ``train ship RUN_DIR [--out DIR]``."""
     train = subparsers.add_parser("train", help="train policies")
     sub = train.add_subparsers(dest="train_command", required=True)
     pre = sub.add_parser("pretrain", help="stage 1: ICCGAN + multi-critic PPO push recovery")
@@ -29,6 +37,10 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     pre.add_argument("--init-from", default=None, metavar="CHECKPOINT",
                      help="start a new run from another run's networks (counters stay cumulative)")
     pre.set_defaults(func=_train_pretrain)
+    ship = sub.add_parser("ship", help="make a run's policy the default (policies/pretrain.pt, config, curve)")
+    ship.add_argument("run_dir", help="training run folder (policy.pt, history.json)")
+    ship.add_argument("--out", default="policies", help="destination folder (default: policies)")
+    ship.set_defaults(func=_train_ship)
     return train
 
 
