@@ -7,7 +7,7 @@ import pytest
 from pushstep.motion.check import check_clip, check_clips
 from pushstep.motion.clip import stance_clip
 from pushstep.motion.lipm import BalanceConfig
-from pushstep.motion.synth import clip_paths, load_dataset, quality_faults, shipped_dataset_dir
+from pushstep.motion.synth import SynthConfig, clip_paths, load_dataset, quality_faults, shipped_dataset_dir
 
 
 @pytest.fixture(scope="module")
@@ -25,8 +25,12 @@ def test_shipped_dataset_covers_the_grid(report):
 
 
 def test_shipped_dataset_is_physically_plausible(report):
-    assert report["max_foot_penetration_m"] <= 0.01
-    assert report["max_stance_foot_sliding_m"] <= 0.01
+    gates = SynthConfig()
+    assert report["max_foot_penetration_m"] <= gates.max_foot_penetration_m
+    assert report["max_stance_foot_sliding_m"] <= gates.max_stance_sliding_m
+    assert report["max_com_plan_deviation_m"] <= gates.max_com_plan_deviation_m
+    shoves = [r for r in report["per_clip"] if r["duration_s"] == 0.2]
+    assert max(r["max_stance_foot_sliding_m"] for r in shoves) <= 0.003
     assert report["joint_limit_violations"] == 0
     assert report["step_length_monotonic_per_angle"] and report["step_length_impulse_correlation"] > 0.5
     assert report["xcom_margin_m"] > 0

@@ -84,6 +84,16 @@ def test_sustained_push_leans_into_it_steps_and_closes_after_it_ends():
     assert lead.mean() > 0.5 * force / (CFG.mass_kg * CFG.omega0 ** 2)
 
 
+def test_feet_walk_with_a_sustained_push():
+    # Backwards, 110 N for 1 s: after the first step the body keeps travelling and the other foot, out of its
+    # hip's reach, follows before the push ends (one long step alone would leave it dragging behind).
+    tr = _run(180.0, 110.0, 1.0)
+    recovery = [s for s in tr.steps if s.kind == "recovery"]
+    assert tr.captured and len(recovery) >= 2
+    assert recovery[0].foot != recovery[1].foot and recovery[1].t_lift < 0.5 + 1.0
+    assert all((s.end - s.start)[0] < -0.3 for s in recovery[:2])
+
+
 def test_a_push_beyond_the_steps_allowed_is_not_captured():
     tr = _run(0.0, 200.0, 1.3)
     assert not tr.captured

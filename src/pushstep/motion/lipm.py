@@ -12,7 +12,8 @@ Every event happens on a frame boundary so that sampled clips see exact touchdow
 Sustained pushes (0.7-1.3 s): once felt (after the reaction delay) the CoP command leads by
 ``F / (m omega0^2)``, i.e. the body leans into the push; a step placed while the push still acts lands
 further along by the XCoM drift the rest of the push will cause; steps follow one another, alternating
-feet, while the XCoM keeps leaving the support, and the closing step waits until the push has ended.
+feet, while the XCoM keeps leaving the support or the body has carried a foot out of its hip's reach
+(``follow_reach_m``: walking with the push), and the closing step waits until the push has ended.
 A plan whose pendulum is not back at rest when the clip ends is marked ``captured = False``.
 """
 from __future__ import annotations
@@ -77,6 +78,8 @@ class BalanceConfig:
     """Largest lateral distance between the two sole centres."""
     max_reach_m: float = 0.55
     """Largest horizontal distance from a hip to its landing sole centre (leg length ~0.93 m)."""
+    follow_reach_m: float = 0.45
+    """While the push lasts, a foot this far (horizontally) from its hip steps after the body."""
     hip_half_width_m: float = 0.09
     """Lateral offset of each hip from the CoM."""
     min_width_m: float = 0.13
@@ -295,6 +298,14 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
         w = cfg.omega0
         return force_at(t_land) / (cfg.mass_kg * w * w) * (1.0 - math.exp(-w * tau))
 
+    def trailing_out_of_reach() -> bool:
+        # While a push goes on, the body travels away from the foot that stepped last but one; once that
+        # foot is out of its hip's reach it steps too (walking with the push) instead of dragging behind.
+        trailing = 1 - steps[-1].foot
+        side = 1.0 if trailing == 0 else -1.0
+        hip = body.x + np.array([0.0, side * cfg.hip_half_width_m])
+        return float(np.linalg.norm(feet[trailing] - hip)) > cfg.follow_reach_m
+
     def place_recovery(step: Step, i: int) -> np.ndarray:
         # Look ahead through the single-support phase to the XCoM at touchdown.
         ghost = body.copy()
@@ -357,7 +368,8 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
                 end_sample = int(round(pending.t_land * cfg.sample_hz + cfg.final_hold_s * cfg.sample_hz))
             pending = None
         if phase in ("stand", "settle") and t >= onset_s and n_recovery < cfg.max_recovery_steps \
-                and signed_distance(body.xcom, hull_of(contact)) > cfg.step_trigger_margin_m:
+                and (signed_distance(body.xcom, hull_of(contact)) > cfg.step_trigger_margin_m
+                     or (phase == "settle" and t < onset_s + duration_s and trailing_out_of_reach())):
             lateral = d[1]
             if n_recovery > 0:
                 foot = 1 - steps[-1].foot

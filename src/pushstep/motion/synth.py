@@ -83,11 +83,12 @@ class SynthConfig:
     """IK foot/CoM residual accepted before the pelvis is lowered and the frame solved again."""
     jitter: float = 1.0
     """Scale of the seeded per-clip variation (0 gives identical timing for every seed)."""
-    max_stance_sliding_m: float = 0.01
-    """Quality gate of :func:`build_dataset`: a clip whose stance feet slide further is left out."""
+    max_stance_sliding_m: float = 0.015
+    """Quality gate of :func:`build_dataset`: a clip whose stance feet slide further is left out (the shoves
+    slide < 2 mm; the longest sustained-push steps pivot the stance sole by ~1 cm)."""
     max_foot_penetration_m: float = 0.01
     """Quality gate: a clip whose soles sink deeper is left out."""
-    max_com_plan_deviation_m: float = 0.06
+    max_com_plan_deviation_m: float = 0.08
     """Quality gate: a clip whose CoM strays further from the pendulum's is left out. The leg IK keeps soles
     flat, so it cannot follow the widest split stances (a long step of a sustained push) and lags the plan."""
 
