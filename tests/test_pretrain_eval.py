@@ -31,6 +31,9 @@ def test_evaluate_keys_and_ranges(policy):
     assert set(result["max_push_N_by_angle"]) == {"0", "180"}
     assert 0.0 <= result["max_push_N"] < 400.0
     assert result["samples_trained"] == 8 * 32
+    recovered = result["success_rate"] > 0
+    assert (result["heading_dev_deg_recovered"] is not None) == recovered
+    assert (result["foot_sliding_cm_recovered"] is not None) == recovered
     json.dumps(result)
 
 

@@ -110,6 +110,9 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
         "foot_lift_offs_by_force": {f"{x:g}": float(res.lift_offs[res.force_N == x].mean())
                                     for x in np.unique(res.force_N)},
         "unstable_resets": int(res.unstable_resets),
+        # the Table-1 measures over the recovered trials only: a fall ends a trial turned and slid by the fall
+        "heading_dev_deg_recovered": float(res.heading_dev_deg[res.success].mean()) if res.success.any() else None,
+        "foot_sliding_cm_recovered": float(res.foot_sliding_cm[res.success].mean()) if res.success.any() else None,
     }
     if out_dir is not None:
         result["figures"] = write_figures(policy, env_config, Path(out_dir), seed)
