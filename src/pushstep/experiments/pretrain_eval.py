@@ -119,8 +119,9 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
     return result
 
 
-def _reference_com(angle_deg: float = 0.0) -> list[tuple[float, np.ndarray, np.ndarray]]:
-    """(force, times, CoM displacement along the push) of packaged reference clips pushed at ``angle_deg``."""
+def _reference_com(angle_deg: float = 0.0, duration_s: float = 1.0) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """(force, times, CoM displacement along the push) of the packaged reference clips pushed at ``angle_deg``
+    with no wall, of the clip duration nearest ``duration_s``."""
     from importlib import resources
 
     folder = Path(str(resources.files("pushstep"))) / "data" / "motions"
@@ -136,10 +137,15 @@ def _reference_com(angle_deg: float = 0.0) -> list[tuple[float, np.ndarray, np.n
             continue
         if meta.push_angle_deg is None or abs((meta.push_angle_deg - angle_deg + 180) % 360 - 180) > 1e-6:
             continue
+        if meta.wall_distance_m is not None:
+            continue
         kin = clip_kinematics(clip)
         com = kin.com - kin.com[0]
-        out.append((float(meta.force_N), clip.times - (meta.onset_s or 0.0), com))
-    return out
+        out.append((float(meta.duration_s or 0.0), float(meta.force_N), clip.times - (meta.onset_s or 0.0), com))
+    if not out:
+        return []
+    nearest = min({d for d, *_ in out}, key=lambda d: abs(d - duration_s))
+    return [(force, times, com) for d, force, times, com in out if d == nearest]
 
 
 def write_figures(policy, env_config: EnvConfig, out: Path, seed: int) -> dict[str, str]:
