@@ -18,7 +18,7 @@ POLICY_KEYS = ("actor", "actor_config", "obs_dim", "act_dim", "env_config", "con
 
 
 def plot_training_curve(history: list[dict], path: Path, title: str) -> Path:
-    """Probe-set success rate and curriculum F_max against samples (the wall-clock hours on the top axis)."""
+    """Probe-set success rate and curriculum F_max against samples (the training hours per million in the title)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -32,11 +32,10 @@ def plot_training_curve(history: list[dict], path: Path, title: str) -> Path:
     right = ax.twinx()
     right.plot(samples, [h["curriculum/force_max_N"] for h in history], lw=1, color="tab:orange")
     right.set_ylabel("curriculum F_max (N)", color="tab:orange")
-    top = ax.secondary_xaxis("top")
     hours = [h["wall_h"] for h in history]
     if samples[-1] > samples[0]:
         rate = (hours[-1] - hours[0]) / (samples[-1] - samples[0])
-        top.set_xlabel(f"~ {rate:.3f} h per million samples; {hours[-1]:.2f} h in all")
+        title = f"{title}\n{rate:.3f} h of training per million samples"
     ax.set_title(title, fontsize=9)
     fig.tight_layout()
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
