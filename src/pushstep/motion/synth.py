@@ -273,10 +273,13 @@ class UncapturedPush(ValueError):
     """The step planner could not bring the pushed body back to rest (no recovery to record)."""
 
 
+def _is_short(duration_s: float) -> bool:
+    return int(round(duration_s * 1000)) == int(round(SHORT_PUSH_S * 1000))
+
+
 def clip_name(angle_deg: float, force_N: float, wall: bool, duration_s: float = SHORT_PUSH_S) -> str:
     """``push_a{angle}_f{force}[_{ms}ms]_{open|wall}``; the duration field is left out for short pushes."""
-    ms = int(round(duration_s * 1000))
-    span = "" if ms == int(round(SHORT_PUSH_S * 1000)) else f"_{ms:04d}ms"
+    span = "" if _is_short(duration_s) else f"_{int(round(duration_s * 1000)):04d}ms"
     return f"push_a{int(round(angle_deg)) % 360:03d}_f{int(round(force_N)):03d}{span}_{'wall' if wall else 'open'}"
 
 
@@ -286,7 +289,7 @@ def synthesize_clip(angle_deg: float, force_N: float, wall: bool, cfg: SynthConf
     if not duration_s > 0.0:
         raise ValueError(f"duration_s must be positive, got {duration_s}")
     key = [seed, int(round(angle_deg * 10)) % 3600, int(round(force_N * 10)), int(wall)]
-    if int(round(duration_s * 1000)) != int(round(SHORT_PUSH_S * 1000)):
+    if not _is_short(duration_s):
         key.append(int(round(duration_s * 1000)))  # short clips keep the seeds they had before sustained ones
     rng = np.random.default_rng(key)
     j = cfg.jitter
