@@ -76,19 +76,12 @@ def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], wal
     return ReferenceStates(np.concatenate(qs), np.concatenate(vs), np.concatenate(h0), np.concatenate(ws))
 
 
-def push_interval(meta) -> tuple[float, float] | None:
-    """(onset, end) seconds of a clip's push from its metadata, None when it records no push."""
-    if meta.onset_s is None or meta.duration_s is None:
-        return None
-    return float(meta.onset_s), float(meta.onset_s + meta.duration_s)
-
-
 def clip_states(clips: Sequence) -> ReferenceStates:
     """Start states of :class:`pushstep.motion.clip.Clip` objects (wall flag and push interval from their
     metadata)."""
     return reference_states([c.qpos for c in clips], [c.fps for c in clips],
                             [c.meta.wall_distance_m is not None for c in clips],
-                            [push_interval(c.meta) for c in clips])
+                            [c.meta.push_interval_s for c in clips])
 
 
 def packaged_reference_states() -> ReferenceStates:

@@ -53,6 +53,13 @@ class ClipMeta:
             return None
         return self.force_N * self.duration_s
 
+    @property
+    def push_interval_s(self) -> tuple[float, float] | None:
+        """(onset, end) of the push in clip seconds, None when the clip records no push."""
+        if self.onset_s is None or self.duration_s is None:
+            return None
+        return self.onset_s, self.onset_s + self.duration_s
+
 
 @dataclass(frozen=True)
 class Clip:

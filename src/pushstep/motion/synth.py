@@ -343,22 +343,21 @@ def build_dataset(out_dir: str | os.PathLike, cfg: SynthConfig = SynthConfig(), 
     paths, index, uncaptured, rejected = [], [], [], []
     combos = list(itertools.product(cfg.walls, cfg.push_durations_s, cfg.angles_deg, cfg.forces_N))
     for done, (wall, duration, angle, force) in enumerate(combos, start=1):
+        push = {"push_angle_deg": angle, "force_N": force, "duration_s": duration, "wall": wall}
         try:
             clip = synthesize_clip(angle, force, wall, cfg, seed, duration)
         except UncapturedPush:
-            uncaptured.append({"push_angle_deg": angle, "force_N": force, "duration_s": duration, "wall": wall})
+            uncaptured.append(push)
             name = clip_name(angle, force, wall, duration) + " (uncaptured, skipped)"
         else:
             faults = quality_faults(clip, cfg)
             if faults:
-                rejected.append({"push_angle_deg": angle, "force_N": force, "duration_s": duration, "wall": wall,
-                                 "faults": faults})
+                rejected.append({**push, "faults": faults})
                 name = f"{clip.name} (rejected: {', '.join(faults)})"
             else:
                 path = save_clip(out / f"{clip.name}.npz", clip)
                 paths.append(path)
-                index.append({"file": path.name, "push_angle_deg": angle, "force_N": force,
-                              "duration_s": duration, "wall": wall, "frames": clip.n_frames})
+                index.append({"file": path.name, **push, "frames": clip.n_frames})
                 name = clip.name
         if progress is not None:
             progress(done, len(combos), name)
