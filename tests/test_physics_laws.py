@@ -115,3 +115,34 @@ def test_colliding_agents_conserve_momentum_and_contact_forces_match():
     assert np.linalg.norm(p1.sum(axis=0) - p0.sum(axis=0)) < 1e-4 * np.linalg.norm(p0.sum(axis=0))
     assert np.linalg.norm((p1[1] - p0[1]) - on_second) < 0.02 * np.linalg.norm(on_second)
     assert any(e.other_agent == 1 for e in sim.contact_log.events)
+
+
+def test_a_retired_agent_falls_freely_and_leaves_the_others_alone():
+    """Retired (e.g. a fallen trial agent): no contact and no push act on it, so its CoM falls at g from rest,
+    z_n = z0 - g dt^2 n (n + 1) / 2 after n semi-implicit Euler steps (-> z0 - g t^2 / 2), while its neighbour
+    keeps standing; a reset brings it back onto the floor."""
+    scene = build_scene(line(2, spacing=3.0))
+    sim = Simulation(scene, PushSchedule(angle_deg=np.zeros(2), force_N=np.array([60.0, 0.0]),
+                                         onset_s=np.zeros(2), duration_s=np.array([5.0, 0.0])))
+    sim.reset()
+    for _ in range(10):
+        sim.control_step()
+    scene.retire([0])
+    com = scene.index.sensor_com
+    z0, t0 = scene.data.sensordata[com[0, 2]], scene.time
+    standing = scene.data.sensordata[com[1]].copy()
+    impulse = sim.applied_impulse[0].copy()
+    for _ in range(30):
+        sim.control_step()
+    dt = scene.model.opt.timestep
+    n = round((scene.time - t0) / dt)
+    g = -scene.model.opt.gravity[2]
+    assert scene.data.sensordata[com[0, 2]] == pytest.approx(z0 - g * dt ** 2 * n * (n + 1) / 2, abs=1e-3)
+    assert sim.applied_impulse[0] == pytest.approx(impulse)  # the push stopped acting on it
+    assert np.linalg.norm(scene.data.sensordata[com[1]] - standing) < 0.02
+    assert scene.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number == 0
+    scene.reset(agents=np.array([0]))
+    for _ in range(30):
+        sim.control_step()
+    assert not scene.retired.any()
+    assert scene.data.sensordata[com[0, 2]] > 0.8  # it stands on the floor again

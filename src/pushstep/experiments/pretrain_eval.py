@@ -66,16 +66,19 @@ def deterministic(actor: Actor):
 
 
 def max_push(policy, env_config: EnvConfig, angles: np.ndarray, duration_s: float, seed: int,
-             high_N: float = 500.0, rounds: int = 7) -> np.ndarray:
-    """(A,) largest force (N) each direction survives, by bisection on [0, high_N]."""
+             high_N: float = 500.0, rounds: int = 7) -> tuple[np.ndarray, int]:
+    """(A,) largest force (N) each direction survives, by bisection on [0, high_N]; and the number of
+    unstable-solver scene resets met on the way (their rounds are invalid; should be 0)."""
     lo = np.zeros(len(angles))
     hi = np.full(len(angles), high_N)
+    unstable = 0
     for _ in range(rounds):
         mid = 0.5 * (lo + hi)
         res = run_trials(policy, angles, mid, np.full(len(angles), duration_s), env_config, seed=seed)
         lo = np.where(res.success, mid, lo)
         hi = np.where(res.success, hi, mid)
-    return lo
+        unstable += res.unstable_resets
+    return lo, unstable
 
 
 def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1_ANGLES, forces=TABLE1_FORCES,
@@ -92,7 +95,7 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
     a, f, d = grid(angles, forces, durations)
     res = run_trials(policy, a, f, d, env_config, seed=seed, noise=True)
     unique_angles = np.unique(np.asarray(angles, float))
-    best = max_push(policy, env_config, unique_angles, float(durations[0]), seed)
+    best, bisection_unstable = max_push(policy, env_config, unique_angles, float(durations[0]), seed)
     small = res.force_N <= 200.0
     result = {
         "trials": int(len(f)),
@@ -109,7 +112,7 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
         "success_by_force": {f"{x:g}": float(res.success[res.force_N == x].mean()) for x in np.unique(res.force_N)},
         "foot_lift_offs_by_force": {f"{x:g}": float(res.lift_offs[res.force_N == x].mean())
                                     for x in np.unique(res.force_N)},
-        "unstable_resets": int(res.unstable_resets),
+        "unstable_resets": int(res.unstable_resets + bisection_unstable),  # > 0: some results are invalid
         # the Table-1 measures over the recovered trials only: a fall ends a trial turned and slid by the fall
         "heading_dev_deg_recovered": float(res.heading_dev_deg[res.success].mean()) if res.success.any() else None,
         "foot_sliding_cm_recovered": float(res.foot_sliding_cm[res.success].mean()) if res.success.any() else None,
@@ -199,7 +202,7 @@ def write_video(policy, env_config: EnvConfig, path: Path, seed: int,
             recorder[0].capture(scene.data, lookat=scene.data.subtree_com[scene.index.root_body[0]])
 
         run_trials(policy, np.array([angle]), np.array([force]), np.array([1.0]), env_config, seconds=seconds,
-                   seed=seed, on_step=capture)
+                   seed=seed, retire_fallen=False, on_step=capture)
         frames.extend(recorder[0].frames)
         last = recorder[0]
         if (angle, force) != tuple(trials[-1]):

@@ -263,6 +263,7 @@ class PushRecoveryEnv:
             data.ctrl[index.actuator[local]] = qpos[:, 7:]
             self.prev_targets[ids[mask]] = qpos[:, 7:]
             data.xfrc_applied[index.body[local]] = 0.0
+            scene.reinstate(local)
             sim.applied_impulse[local] = 0.0
             pushes_ = sim.pushes
             pushes_.angle_deg[local] = p["angle"][mask]
@@ -282,6 +283,14 @@ class PushRecoveryEnv:
             self._start_heading[ids[from_ref]] = self.reference.heading0[ref_idx[from_ref]]
         self.wall_on[ids] = p["wall"]
         self.push_force[ids] = p["force"]
+
+    def retire(self, ids: np.ndarray) -> None:
+        """Take global agent ``ids`` out of the physics until their next reset (:meth:`Scene.retire`)."""
+        ids = np.asarray(ids, dtype=int)
+        for part in self.parts:
+            mask = (ids >= part.ids.start) & (ids < part.ids.stop)
+            if mask.any():
+                part.sim.scene.retire(ids[mask] - part.ids.start)
 
     def reset(self, pushes: dict[str, np.ndarray] | None = None, noise: bool = True) -> np.ndarray:
         """Start new episodes for every agent; returns observations (N, obs_dim)."""

@@ -50,9 +50,13 @@ def grid(angles: Sequence[float], forces: Sequence[float], durations: Sequence[f
 
 def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations: np.ndarray,
                env_config: EnvConfig | None = None, onset_s: float = 1.0, seconds: float = 6.0, seed: int = 0,
-               wall: bool = False, noise: bool = False,
+               wall: bool = False, noise: bool = False, retire_fallen: bool = True,
                on_step: Callable[[PushRecoveryEnv], None] | None = None) -> TrialResults:
-    """Run all trials at once (one agent per trial, no auto-reset) and measure them."""
+    """Run all trials at once (one agent per trial, no auto-reset) and measure them.
+
+    ``retire_fallen``: a fallen agent's result is final, so it is taken out of the physics (it drops through
+    the floor): lying in a heap it can otherwise drive the shared solver unstable, and MuJoCo's recovery
+    resets every agent of its scene. Off for videos, where the fall is what is shown."""
     n = len(forces)
     base = env_config or EnvConfig()
     scenes = 2 if n % 2 == 0 and n >= 2 else 1
@@ -73,11 +77,11 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
         com, vel = np.zeros((steps, n, 3)), np.zeros((steps, n, 3))
         for t in range(steps):
             actions = np.asarray(policy(obs), dtype=float)
-            # a fallen agent's result is final: it holds the neutral stance instead of flailing (a policy far
-            # outside its training states can drive the solver unstable, which resets the whole scene)
-            actions[~alive] = 0.0
+            actions[~alive] = 0.0  # a fallen agent holds the neutral stance instead of flailing
             obs, _, fallen, _, info = env.step(actions)
             fall_step[alive & fallen] = t
+            if retire_fallen and (alive & fallen).any():
+                env.retire(np.flatnonzero(alive & fallen))
             now = env.state["foot_contact"]
             lift_offs += np.sum(contact & ~now, axis=1) * alive
             contact = now.copy()

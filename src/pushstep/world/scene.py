@@ -114,6 +114,12 @@ class Scene:
     """Mocap ids of the moving walls, in ``props.moving_walls`` order."""
     colours: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     """(N,) current collision colour of each agent (1..30)."""
+    retired: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    """(N,) agents taken out of the physics by :meth:`retire` (until their next reset)."""
+
+    def __post_init__(self) -> None:
+        if self.retired.shape != (self.n_agents,):
+            self.retired = np.zeros(self.n_agents, dtype=bool)
 
     @property
     def n_agents(self) -> int:
@@ -128,11 +134,42 @@ class Scene:
         number of colours used."""
         pelvis = self.data.xpos[self.index.root_body, :2]
         self.colours = colour_agents(pelvis, self.config.interaction_radius_m)
+        self._write_collision_bits()
+        return int(self.colours.max(initial=0))
+
+    def _write_collision_bits(self) -> None:
+        """contype/conaffinity of every agent geom from the colours; retired agents collide with nothing."""
         bits = (1 << self.colours).astype(np.int64)
         per_geom = np.repeat(bits[:, None], self.index.geom.shape[1], axis=1)
-        self.model.geom_contype[self.index.geom] = per_geom
-        self.model.geom_conaffinity[self.index.geom] = (ALL_AGENT_BITS & ~per_geom) | PROP_BIT
-        return int(self.colours.max(initial=0))
+        affinity = (ALL_AGENT_BITS & ~per_geom) | PROP_BIT
+        active = ~self.retired[:, None]
+        self.model.geom_contype[self.index.geom] = np.where(active, per_geom, 0)
+        self.model.geom_conaffinity[self.index.geom] = np.where(active, affinity, 0)
+
+    def retire(self, agents: np.ndarray) -> None:
+        """Take ``agents`` out of the physics until their next :meth:`reset`, for agents whose result is final
+        (a trial agent that has fallen): their geoms stop colliding and they are put at rest in the neutral
+        pose where they are, so they fall freely through the floor. Uniform gravity moves no joint, so nothing
+        of theirs can drive the shared solver unstable (a heap of limbs hitting the floor can, and MuJoCo's
+        recovery then resets the whole scene)."""
+        ids = np.asarray(agents, dtype=int)
+        if len(ids) == 0:
+            return
+        self.retired[ids] = True
+        self._write_collision_bits()
+        qpos = neutral_qpos(self.skeleton, self.data.xpos[self.index.root_body[ids], :2], self.layout.headings[ids])
+        self.data.qpos[self.index.qpos[ids]] = qpos
+        self.data.qvel[self.index.qvel[ids]] = 0.0
+        self.data.ctrl[self.index.actuator[ids]] = qpos[:, 7:]
+        self.data.xfrc_applied[self.index.body[ids]] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    def reinstate(self, agents: np.ndarray) -> None:
+        """Undo :meth:`retire` for ``agents`` (a reset does it)."""
+        agents = np.asarray(agents, dtype=int)
+        if self.retired[agents].any():
+            self.retired[agents] = False
+            self._write_collision_bits()
 
     def reset(self, qpos: np.ndarray | None = None, agents: np.ndarray | None = None) -> None:
         """Put ``agents`` (default all) in ``qpos`` (default the neutral pose at their layout
@@ -144,6 +181,7 @@ class Scene:
         self.data.qvel[self.index.qvel[ids]] = 0.0
         self.data.ctrl[self.index.actuator[ids]] = qpos[:, 7:]
         self.data.xfrc_applied[self.index.body[ids]] = 0.0
+        self.reinstate(ids)
         if agents is None:
             self.data.time = 0.0
             self.data.qacc_warmstart[:] = 0.0
@@ -253,10 +291,8 @@ def build_scene(layout: Layout, props: Props | None = None, config: SceneConfig 
     moving = np.array([model.body(f"moving_wall{k}").mocapid[0] for k in range(len(props.moving_walls))], dtype=int)
     scene = Scene(model=model, data=data, index=index, layout=layout, props=props, config=config, skeleton=sk,
                   floor_geom=model.geom("floor").id, moving_wall_mocap=moving)
-    single_bits = np.full(layout.count, 1)
-    scene.colours = single_bits
-    model.geom_contype[index.geom] = 1 << 1
-    model.geom_conaffinity[index.geom] = (ALL_AGENT_BITS & ~(1 << 1)) | PROP_BIT
+    scene.colours = np.full(layout.count, 1)
+    scene._write_collision_bits()
     scene.reset()
     return scene
 

@@ -70,6 +70,7 @@ class Simulation:
         scene, model, data = self.scene, self.scene.model, self.scene.data
         if self._pushes_pending(data.time):
             force = push_forces(self.pushes, data.time, scene.layout.headings)
+            force[scene.retired] = 0.0
             wrench = wrench_at_site(force, data.site_xpos[self._push_site], data.xipos[self._push_body])
             data.xfrc_applied[self._push_body] = wrench
             self.applied_impulse += force * model.opt.timestep
