@@ -4,7 +4,7 @@ import torch
 
 from pushstep.learn.envs import EnvConfig, PushRecoveryEnv
 from pushstep.learn.features import pose_windows, qpos_link_poses, reference_windows, sway_clips
-from pushstep.learn.observations import observation, yaw_matrix
+from pushstep.learn.observations import heading_features, observation, yaw_matrix
 
 torch.set_num_threads(1)
 
@@ -78,6 +78,23 @@ def test_observation_is_heading_invariant():
     a = observation(pos, rot, vel, vel)
     b = observation(pos @ turn.T + shift, turn @ rot, vel @ turn.T, vel @ turn.T)
     np.testing.assert_allclose(a, b, atol=1e-5)
+
+
+def test_heading_features_show_the_turn_that_link_features_cannot():
+    np.testing.assert_allclose(heading_features(np.array([0.0, 0.5, np.pi]), np.zeros(3)),
+                               [[1.0, 0.0], [np.cos(0.5), -np.sin(0.5)], [-1.0, 0.0]], atol=1e-6)
+    env = small_env(observe_heading=True)
+    try:
+        plain = small_env()
+        assert env.obs_dim == plain.obs_dim + 2
+        plain.close()
+        obs = env.reset(noise=False)
+        np.testing.assert_allclose(obs[:, -2:], [[1.0, 0.0]] * env.n, atol=1e-4)  # facing the start heading
+        env.heading0[:] += 0.4  # as if every agent had turned 0.4 rad clockwise since the start
+        np.testing.assert_allclose(env.observe()[:, -2:], [[np.cos(0.4), np.sin(0.4)]] * env.n, atol=1e-4)
+        np.testing.assert_allclose(env.observe()[:, :-2], obs[:, :-2], atol=1e-6)
+    finally:
+        env.close()
 
 
 def test_reference_windows_match_simulated_windows_of_same_pose():

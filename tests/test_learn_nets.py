@@ -51,3 +51,24 @@ def test_multicritic_shape_and_popart_preserves_outputs():
     assert not torch.allclose(critic.return_norm.mean, torch.zeros(3, dtype=torch.float64))
     torch.testing.assert_close(critic.value(obs), before, rtol=1e-4, atol=1e-5)
     assert math.isinf(critic.return_norm.clip)
+
+
+def test_widened_networks_compute_what_the_old_ones_did():
+    from pushstep.learn.widen import FIRST_LAYER, widen_adam_state, widen_network_state
+
+    torch.manual_seed(0)
+    old = Actor(6, 3, ActorConfig(hidden=(8, 8)))
+    old.obs_norm.update(torch.randn(50, 6) * 3 + 1)
+    opt = torch.optim.Adam(old.parameters(), lr=1e-3)
+    old.distribution(torch.randn(4, 6)).mean.sum().backward()
+    opt.step()
+    new = Actor(8, 3, ActorConfig(hidden=(8, 8)))
+    new.load_state_dict(widen_network_state(old.state_dict(), 8))
+    obs = torch.randn(5, 6)
+    extra = torch.randn(5, 2) * 10
+    torch.testing.assert_close(new.distribution(torch.cat([obs, extra], 1)).mean, old.distribution(obs).mean)
+    widened = widen_adam_state(opt.state_dict(), tuple(old.state_dict()[FIRST_LAYER].shape), 8)
+    new_opt = torch.optim.Adam(new.parameters(), lr=1e-3)
+    new_opt.load_state_dict(widened)
+    moments = [m["exp_avg"] for m in new_opt.state_dict()["state"].values()]
+    assert any(tuple(m.shape) == (8, 8) and torch.all(m[:, 6:] == 0) for m in moments)

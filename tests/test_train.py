@@ -94,6 +94,17 @@ def test_init_from_continues_counters_and_records_lineage(tmp_path, capsys):
         train_pretrain(wider, tmp_path / "c", progress=False, init_from=tmp_path / "a" / "checkpoint.pt")
 
 
+def test_init_from_a_run_blind_to_the_heading_widens_its_networks(tmp_path, capsys):
+    blind = replace(smoke(8 * 32), env=replace(smoke().env, observe_heading=False))
+    a = train_pretrain(blind, tmp_path / "a", progress=False)
+    seeing = replace(blind, total_samples=a["samples"] + 8 * 32, env=replace(blind.env, observe_heading=True))
+    train_pretrain(seeing, tmp_path / "b", progress=False, init_from=tmp_path / "a" / "checkpoint.pt")
+    assert "zero-weight inputs" in capsys.readouterr().out
+    old = torch.load(tmp_path / "a" / "policy.pt", weights_only=False)
+    new = torch.load(tmp_path / "b" / "policy.pt", weights_only=False)
+    assert new["obs_dim"] == old["obs_dim"] + 2 and new["env_config"]["observe_heading"]
+
+
 def test_saved_config_keeps_the_behaviour_of_runs_older_than_a_key():
     values = dataclasses.asdict(load_config(None))
     assert values["env"]["action_smoothing"] > 0 and values["disc"]["instance_noise"] > 0  # today's defaults

@@ -19,7 +19,7 @@ import numpy as np
 from pushstep.body.skeleton import SITE_NAMES, load_humanoid_model, skeleton
 from pushstep.learn import rewards as R
 from pushstep.learn.features import pose_windows
-from pushstep.learn.observations import LINK_FEATURES, observation, yaw_of
+from pushstep.learn.observations import HEADING_FEATURES, LINK_FEATURES, heading_features, observation, yaw_of
 from pushstep.learn.reference_states import ReferenceStates
 from pushstep.physics.contacts import contact_table
 from pushstep.physics.measures import FALL_HEAD_HEIGHT_M, body_velocities, centre_of_pressure, kinetic_energy
@@ -90,6 +90,10 @@ class EnvConfig:
     low-pass; the previous target starts at the episode's start pose). 0 applies actions as they are. The
     exploration noise of a Gaussian policy is white: at 30 Hz on this stiff body it makes the feet chatter
     (about 10 lift-offs per second at std 0.08) and fells the noisy policy at pushes its mean survives."""
+    observe_heading: bool = False
+    """Append :func:`~pushstep.learn.observations.heading_features` (the start heading in the current heading
+    frame) to the observation. Without it r_heading is unobservable: the link features do not change when the
+    whole body turns, so a policy turned by a push cannot know it should turn back."""
     timestep_s: float = 1.0 / 120.0
     """Physics step."""
     control_hz: float = 30.0
@@ -159,7 +163,7 @@ class PushRecoveryEnv:
                                     int(scene.model.geom_contype[geoms[0]]), int(scene.model.geom_conaffinity[geoms[0]])))
         self.pool = ThreadPoolExecutor(cfg.n_scenes) if cfg.n_scenes > 1 else None
         self.n_bodies = len(sk.body_names)
-        self.obs_dim = OBS_FRAMES * self.n_bodies * LINK_FEATURES
+        self.obs_dim = OBS_FRAMES * self.n_bodies * LINK_FEATURES + (HEADING_FEATURES if cfg.observe_heading else 0)
         self.act_dim = sk.dof
         self.mass = sk.mass
         self.origin = np.concatenate([p.sim.scene.layout.positions for p in self.parts])
@@ -207,8 +211,11 @@ class PushRecoveryEnv:
                 hist[fill] = value[fill][:, None]
 
     def observe(self) -> np.ndarray:
-        return observation(self.hist_pos[:, -OBS_FRAMES:], self.hist_rot[:, -OBS_FRAMES:],
-                           self.hist_lin[:, -OBS_FRAMES:], self.hist_ang[:, -OBS_FRAMES:])
+        obs = observation(self.hist_pos[:, -OBS_FRAMES:], self.hist_rot[:, -OBS_FRAMES:],
+                          self.hist_lin[:, -OBS_FRAMES:], self.hist_ang[:, -OBS_FRAMES:])
+        if not self.config.observe_heading:
+            return obs
+        return np.concatenate([obs, heading_features(yaw_of(self.hist_rot[:, -1, 0]), self.heading0)], axis=1)
 
     def disc_windows(self) -> np.ndarray:
         """(N, 5, F) discriminator windows of the latest frames."""

@@ -3,6 +3,8 @@
 The frame of an observation is the *latest* root frame: origin at the pelvis ground projection, x axis
 along the pelvis heading, z up. Every past frame is expressed in it, so the policy sees motion. Orientations
 are the first two columns of the rotation matrix (the continuous "6D" form: no quaternion sign flips).
+Optionally (:func:`heading_features`) the start heading as seen from the latest frame is appended: the link
+features are heading-invariant by construction, so without it the policy cannot tell how far it has turned.
 All functions are pure and vectorised over a leading agent axis N.
 """
 from __future__ import annotations
@@ -11,6 +13,10 @@ import numpy as np
 
 LINK_FEATURES = 15
 """Per link and frame: position (3), orientation 6D (6), linear velocity (3), angular velocity (3)."""
+
+
+HEADING_FEATURES = 2
+"""cos and sin of the turn back to the start heading."""
 
 
 def yaw_of(rotation: np.ndarray) -> np.ndarray:
@@ -56,3 +62,11 @@ def observation(pos: np.ndarray, rot: np.ndarray, lin_vel: np.ndarray, ang_vel: 
     rel, six = express(origin, frame, pos, rot)
     features = np.concatenate([rel, six, rotate(frame, lin_vel), rotate(frame, ang_vel)], axis=-1)
     return features.reshape(n, -1).astype(np.float32)
+
+
+def heading_features(heading: np.ndarray, start_heading: np.ndarray) -> np.ndarray:
+    """(N, 2) float32: cos and sin of ``start_heading - heading`` (radians, (N,) each), i.e. the direction the
+    agent faced at the start, in its current heading frame. It is the argument of r_heading, which the policy
+    could otherwise not observe (and its critic could not predict)."""
+    delta = np.asarray(start_heading, float) - np.asarray(heading, float)
+    return np.stack([np.cos(delta), np.sin(delta)], axis=1).astype(np.float32)

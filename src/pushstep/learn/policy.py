@@ -14,7 +14,7 @@ import torch
 
 from pushstep.body.skeleton import skeleton
 from pushstep.learn.envs import OBS_FRAMES, low_pass, read_scene, targets_from_actions
-from pushstep.learn.observations import observation
+from pushstep.learn.observations import heading_features, observation, yaw_of
 
 SHIPPED = Path(__file__).resolve().parents[3] / "policies" / "pretrain.pt"
 
@@ -42,6 +42,10 @@ def load_controller(path: str | Path) -> Callable:
             for key, value in zip(("pos", "rot", "lin", "ang"), frames):
                 history[key] = np.concatenate([history[key][:, 1:], value[:, None]], axis=1)
         obs = observation(history["pos"], history["rot"], history["lin"], history["ang"])
+        if env_config.observe_heading:
+            heading = yaw_of(state["rot"][:, 0])
+            start = history.setdefault("start_heading", heading.copy())  # as in training: the heading at the start
+            obs = np.concatenate([obs, heading_features(heading, start)], axis=1)
         with torch.no_grad():
             action = actor.distribution(torch.from_numpy(obs)).mean.numpy()
         targets = targets_from_actions(action, env_config.action_scale)

@@ -29,10 +29,12 @@ from pushstep.learn.discriminator import Discriminator, DiscriminatorConfig
 from pushstep.learn.envs import DISC_FRAMES, EnvConfig, PushRecoveryEnv
 from pushstep.learn.features import reference_windows, sway_clips
 from pushstep.learn.nets import Actor, ActorConfig, CriticConfig, MultiCritic
+from pushstep.learn.observations import HEADING_FEATURES
 from pushstep.learn.ppo import PPOBatch, PPOConfig, PPOUpdater
 from pushstep.learn.reference_states import ReferenceStates, clip_states, reference_states
 from pushstep.learn.rewards import WEIGHTS
 from pushstep.learn.trials import grid, run_trials
+from pushstep.learn.widen import FIRST_LAYER, widen_adam_state, widen_network_state
 
 COLUMNS = ("imitation", "balance", "quality")
 RESUME_MAY_CHANGE = ("total_samples", "checkpoint_minutes", "probe_every_iters", "torch_threads", "disc_lr",
@@ -47,7 +49,7 @@ class TrainConfig:
 
     seed: int = 0
     """Seeds torch, numpy and the environment."""
-    total_samples: int = 60_000_000
+    total_samples: int = 120_000_000
     """Sample budget: training stops after this many environment steps."""
     steps_per_iter: int = 64
     """Control steps per environment per iteration (samples per iteration = steps_per_iter * n_envs)."""
@@ -81,8 +83,10 @@ class TrainConfig:
     """Reward of every column on the step that ends in a fall (as ICCGAN). Without it a column whose reward
     is ~0 for the policy (the imitation term once the discriminator wins) carries no survival signal, yet its
     standardised advantage keeps 60% of the weight."""
-    env: EnvConfig = field(default_factory=lambda: EnvConfig(reference_start_probability=0.5, action_smoothing=0.5))
-    """The training environment (half the episodes start from reference-clip states; PD targets low-passed)."""
+    env: EnvConfig = field(default_factory=lambda: EnvConfig(reference_start_probability=0.5, action_smoothing=0.5,
+                                                             observe_heading=True))
+    """The training environment (half the episodes start from reference-clip states; PD targets low-passed; the
+    start heading observed)."""
     ppo: PPOConfig = field(default_factory=lambda: PPOConfig(
         epochs=5, minibatch_size=1024, actor_lr=1e-4, critic_lr=3e-4, actor_lr_min=1e-6, gamma=0.97))
     """PPO hyper-parameters (gamma 0.97: a fall shows ~1 s after the push; 0.95 looks ~0.7 s ahead). The actor
@@ -124,7 +128,8 @@ def config_from_dict(values: dict[str, Any]) -> TrainConfig:
     return _replace_nested(TrainConfig(), values, "root")
 
 
-ADDED_LATER: dict[tuple[str, str], Any] = {("env", "action_smoothing"): 0.0, ("disc", "instance_noise"): 0.0}
+ADDED_LATER: dict[tuple[str, str], Any] = {("env", "action_smoothing"): 0.0, ("disc", "instance_noise"): 0.0,
+                                          ("env", "observe_heading"): False}
 """Keys newer than some saved runs, with the value that reproduces a run saved before the key existed (today's
 defaults differ)."""
 
@@ -278,6 +283,7 @@ class Trainer:
         """Warm start: take the networks, their normalisers and optimisers, the sample and wall-time counters
         and the history of another run's checkpoint; the environment, curriculum and RNGs start afresh
         under this run's config. The counters stay cumulative so the policy's totals are honest."""
+        state = self._widened(state, source)
         if (state["obs_dim"], state["act_dim"]) != (self.env.obs_dim, self.env.act_dim):
             raise ValueError(f"--init-from {source}: observation/action sizes {state['obs_dim']}/{state['act_dim']} "
                              f"differ from this config's {self.env.obs_dim}/{self.env.act_dim}")
@@ -296,6 +302,24 @@ class Trainer:
         self.history = list(state["history"])
         self.lineage = list(state.get("lineage", [])) + [
             {"path": source, "samples": state["samples"], "wall_s": state["wall_s"], "config_toml": state["config_toml"]}]
+
+    def _widened(self, state: dict[str, Any], source: str) -> dict[str, Any]:
+        """``state`` with its actor and critic grown by the heading features, where the source run did not
+        observe the heading and this one does (:mod:`pushstep.learn.widen`); otherwise ``state`` itself."""
+        source_observes = saved_config(state["config"]).env.observe_heading
+        if source_observes or not self.config.env.observe_heading:
+            return state
+        new_dim = self.env.obs_dim
+        if state["obs_dim"] + HEADING_FEATURES != new_dim:
+            return state  # some other difference: reported by the size check
+        out = dict(state, obs_dim=new_dim)
+        for net, opt in (("actor", "actor_opt"), ("critic", "critic_opt")):
+            shape = tuple(state[net][FIRST_LAYER].shape)
+            out[net] = widen_network_state(state[net], new_dim)
+            out[opt] = widen_adam_state(state[opt], shape, new_dim)
+        print(f"note: {source} did not observe the heading; its actor and critic get {HEADING_FEATURES} zero-weight "
+              f"inputs for it", flush=True)
+        return out
 
     def reference_digest(self) -> str:
         import hashlib
