@@ -146,3 +146,56 @@ def test_a_retired_agent_falls_freely_and_leaves_the_others_alone():
         sim.control_step()
     assert not scene.retired.any()
     assert scene.data.sensordata[com[0, 2]] > 0.8  # it stands on the floor again
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_a_perturbed_pd_stance_comes_to_rest_instead_of_chattering(seed):
+    """Held by its servos, a stance started slightly off the servo targets settles: no limit cycle between the
+    servos and the foot contacts keeps it vibrating, and so nothing walks the feet over the floor (with ankle
+    armature 0.02 the ankles kept chattering at ~0.2 rad/s and the feet turned up to 22 deg in 6 s)."""
+    from pushstep.body.skeleton import skeleton
+
+    sk = skeleton()
+    scene = build_scene(single())
+    sim = Simulation(scene)
+    rng = np.random.default_rng(seed)
+    qpos = sk.neutral_qpos.copy()[None]
+    low, high = sk.joint_range.T
+    qpos[:, 7:] = np.clip(qpos[:, 7:] + rng.normal(0.0, 0.02, sk.dof), low, high)
+    sim.reset(qpos)
+    sim.set_targets(sk.neutral_qpos[None, 7:])
+    feet = scene.index.body[0, [sk.body_index("left_foot"), sk.body_index("right_foot")]]
+    for _ in range(90):  # 3 s to settle
+        sim.control_step()
+    speeds, path = [], np.zeros(2)
+    for _ in range(60):
+        before = scene.data.xpos[feet, :2].copy()
+        sim.control_step()
+        speeds.append(np.abs(scene.data.qvel[scene.index.qvel[0, 6:]]).max())
+        path += np.linalg.norm(scene.data.xpos[feet, :2] - before, axis=1)
+    assert max(speeds) < 0.01  # rad/s (chattering: ~0.2)
+    # what is left is the slow creep of soft friction under the stance's internal stress (~2 mm/s;
+    # SceneConfig.noslip_iterations removes it); chattering feet travelled ~5 cm in 2 s
+    assert path.max() < 0.01  # m in 2 s
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_noslip_iterations_stop_the_creep_of_soft_friction(seed):
+    from pushstep.body.skeleton import skeleton
+
+    sk = skeleton()
+    scene = build_scene(single(), config=SceneConfig(noslip_iterations=2))
+    sim = Simulation(scene)
+    rng = np.random.default_rng(seed)
+    qpos = sk.neutral_qpos.copy()[None]
+    low, high = sk.joint_range.T
+    qpos[:, 7:] = np.clip(qpos[:, 7:] + rng.normal(0.0, 0.02, sk.dof), low, high)
+    sim.reset(qpos)
+    sim.set_targets(sk.neutral_qpos[None, 7:])
+    feet = scene.index.body[0, [sk.body_index("left_foot"), sk.body_index("right_foot")]]
+    for _ in range(90):
+        sim.control_step()
+    start = scene.data.xpos[feet, :2].copy()
+    for _ in range(60):
+        sim.control_step()
+    assert np.linalg.norm(scene.data.xpos[feet, :2] - start, axis=1).max() < 0.0005  # m in 2 s (without: 3-4 mm)

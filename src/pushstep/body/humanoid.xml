@@ -21,7 +21,11 @@
       <default class="wrist_joint"><position kp="30" kv="3" forcerange="-25 25"/></default>
       <default class="hip_joint"><position kp="1000" kv="100" forcerange="-400 400"/></default>
       <default class="knee_joint"><position kp="1000" kv="100" forcerange="-400 400"/></default>
-      <default class="ankle_joint"><position kp="800" kv="80" forcerange="-300 300"/></default>
+      <!-- Ankle armature 0.08 (not 0.02): at the 1/120 s step the stiff ankle servo and the foot contact formed a
+           limit cycle. A PD-held stance started 0.02 rad off neutral chattered for good (ankle 0.2 rad/s), and the
+           chatter walked the feet: 5 cm and up to 22 deg of yaw in 6 s. A policy learned to skate on it. Above 0.04
+           the chatter dies out (see tests/test_physics_laws.py). -->
+      <default class="ankle_joint"><joint armature="0.08"/><position kp="800" kv="80" forcerange="-300 300"/></default>
       <default class="foot"><geom type="box" rgba="0.25 0.25 0.3 1" friction="1.0 0.02 0.002"/></default>
     </default>
   </default>
@@ -101,8 +105,8 @@
           <joint name="left_knee_flex" axis="0 1 0" range="0 150"/>
           <geom name="left_shank" type="capsule" fromto="0 0 -0.02 0 0 -0.38" size="0.05" mass="3.12"/>
           <body name="left_foot" pos="0 0 -0.431">
-            <joint name="left_ankle_dorsi" axis="0 -1 0" range="-50 25"/>
-            <joint name="left_ankle_inv" axis="-1 0 0" range="-25 25"/>
+            <joint name="left_ankle_dorsi" class="ankle_joint" axis="0 -1 0" range="-50 25"/>
+            <joint name="left_ankle_inv" class="ankle_joint" axis="-1 0 0" range="-25 25"/>
             <geom name="left_foot" class="foot" pos="0.073 0 -0.038" size="0.133 0.048 0.03" mass="0.99"/>
             <site name="left_sole_heel_in" pos="-0.06 -0.048 -0.068"/>
             <site name="left_sole_heel_out" pos="-0.06 0.048 -0.068"/>
@@ -121,8 +125,8 @@
           <joint name="right_knee_flex" axis="0 1 0" range="0 150"/>
           <geom name="right_shank" type="capsule" fromto="0 0 -0.02 0 0 -0.38" size="0.05" mass="3.12"/>
           <body name="right_foot" pos="0 0 -0.431">
-            <joint name="right_ankle_dorsi" axis="0 -1 0" range="-50 25"/>
-            <joint name="right_ankle_inv" axis="1 0 0" range="-25 25"/>
+            <joint name="right_ankle_dorsi" class="ankle_joint" axis="0 -1 0" range="-50 25"/>
+            <joint name="right_ankle_inv" class="ankle_joint" axis="1 0 0" range="-25 25"/>
             <geom name="right_foot" class="foot" pos="0.073 0 -0.038" size="0.133 0.048 0.03" mass="0.99"/>
             <site name="right_sole_heel_in" pos="-0.06 0.048 -0.068"/>
             <site name="right_sole_heel_out" pos="-0.06 -0.048 -0.068"/>

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from pushstep.body.skeleton import HUMANOID_XML
 from pushstep.learn.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint, set_rng_states
 from pushstep.learn.discriminator import Discriminator, DiscriminatorConfig
 from pushstep.learn.envs import DISC_FRAMES, EnvConfig, PushRecoveryEnv
@@ -103,6 +104,13 @@ class TrainConfig:
     @property
     def samples_per_iter(self) -> int:
         return self.steps_per_iter * self.env.n_envs
+
+
+def humanoid_digest() -> str:
+    """SHA-1 of the humanoid's MJCF: the physics a run trained on, which its config does not say."""
+    import hashlib
+
+    return hashlib.sha1(HUMANOID_XML.read_bytes()).hexdigest()
 
 
 # ----- config files ---------------------------------------------------------------------------------
@@ -276,6 +284,7 @@ class Trainer:
                 "history": list(self.history), "config": dataclasses.asdict(self.config),
                 "config_toml": config_to_toml(self.config), "obs_dim": self.env.obs_dim, "act_dim": self.env.act_dim,
                 "reference_source": self.reference_source, "reference_digest": self.reference_digest(),
+                "humanoid_digest": humanoid_digest(),
                 "action_gen": self.action_gen.get_state(), "lineage": list(self.lineage),
                 "pending": None if self.pending is None else dataclasses.asdict(self.pending)}
 
@@ -301,7 +310,8 @@ class Trainer:
         self.samples, self.wall_s = state["samples"], state["wall_s"]
         self.history = list(state["history"])
         self.lineage = list(state.get("lineage", [])) + [
-            {"path": source, "samples": state["samples"], "wall_s": state["wall_s"], "config_toml": state["config_toml"]}]
+            {"path": source, "samples": state["samples"], "wall_s": state["wall_s"], "config_toml": state["config_toml"],
+             "humanoid_digest": state.get("humanoid_digest")}]
 
     def _widened(self, state: dict[str, Any], source: str) -> dict[str, Any]:
         """``state`` with its actor and critic grown by the heading features, where the source run did not
@@ -494,7 +504,7 @@ def policy_payload(trainer: Trainer) -> dict[str, Any]:
     return {"actor": trainer.actor.state_dict(), "actor_config": dataclasses.asdict(trainer.config.actor),
             "obs_dim": trainer.env.obs_dim, "act_dim": trainer.env.act_dim, "samples": trainer.samples,
             "wall_s": trainer.wall_s, "env_config": dataclasses.asdict(trainer.config.env),
-            "config_toml": config_to_toml(trainer.config),
+            "config_toml": config_to_toml(trainer.config), "humanoid_digest": humanoid_digest(),
             "lineage": [{k: v for k, v in run.items() if k != "config_toml"} for run in trainer.lineage]}
 
 
@@ -526,6 +536,9 @@ def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = Fals
         if state.get("reference_digest", trainer.reference_digest()) != trainer.reference_digest():
             print(f"note: the reference motions changed since the checkpoint (now {trainer.reference_source}); "
                   "the discriminator continues on the new ones", flush=True)
+        if state.get("humanoid_digest") != humanoid_digest():
+            print("note: the humanoid model (body/humanoid.xml) changed since the checkpoint (or predates this "
+                  "check); the run continues on the new one", flush=True)
         print(f"resuming from {ckpt_path} (iteration {trainer.iteration_count}, {trainer.samples} samples)", flush=True)
     else:
         if resume:

@@ -44,12 +44,18 @@ class SceneConfig:
     """How often the collision colouring is refreshed in multi-agent scenes."""
     record_contacts: bool = True
     """Record inter-agent contact events at every physics step (off for isolated training worlds)."""
+    noslip_iterations: int = 0
+    """MuJoCo's no-slip post-pass over friction. Soft friction lets feet under a sustained tangential load
+    creep (~2 mm/s under the internal stress of a stance off its servo targets); 2 iterations stop that, at
+    ~40% more physics time. Off by default (training); worth it for long standing crowds."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.timestep_s) and 0 < self.timestep_s <= 0.02):
             raise ValueError(f"timestep_s must be in (0, 0.02], got {self.timestep_s!r}")
         if not (math.isfinite(self.control_hz) and self.control_hz > 0):
             raise ValueError(f"control_hz must be positive, got {self.control_hz!r}")
+        if self.noslip_iterations < 0:
+            raise ValueError(f"noslip_iterations must be >= 0, got {self.noslip_iterations!r}")
         ratio = 1.0 / (self.timestep_s * self.control_hz)
         if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
             raise ValueError(f"control_hz {self.control_hz} must divide the physics rate {1 / self.timestep_s:g} Hz")
@@ -260,6 +266,7 @@ def build_scene(layout: Layout, props: Props | None = None, config: SceneConfig 
     spec.modelname = f"pushstep_{layout.kind}_{layout.count}"
     spec.option.timestep = config.timestep_s
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.noslip_iterations = config.noslip_iterations
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
     extent = float(np.abs(layout.positions).max(initial=0.0)) + 10.0
