@@ -148,25 +148,30 @@ def test_a_retired_agent_falls_freely_and_leaves_the_others_alone():
     assert scene.data.sensordata[com[0, 2]] > 0.8  # it stands on the floor again
 
 
-@pytest.mark.parametrize("seed", [1, 2])
-def test_a_perturbed_pd_stance_comes_to_rest_instead_of_chattering(seed):
-    """Held by its servos, a stance started slightly off the servo targets settles: no limit cycle between the
-    servos and the foot contacts keeps it vibrating, and so nothing walks the feet over the floor (with ankle
-    armature 0.02 the ankles kept chattering at ~0.2 rad/s and the feet turned up to 22 deg in 6 s)."""
+def _perturbed_stance(seed, config=None):
+    """A single humanoid standing 0.02 rad (per joint, seeded) off the neutral pose its servos hold."""
     from pushstep.body.skeleton import skeleton
 
     sk = skeleton()
-    scene = build_scene(single())
+    scene = build_scene(single(), config=config)
     sim = Simulation(scene)
-    rng = np.random.default_rng(seed)
     qpos = sk.neutral_qpos.copy()[None]
     low, high = sk.joint_range.T
-    qpos[:, 7:] = np.clip(qpos[:, 7:] + rng.normal(0.0, 0.02, sk.dof), low, high)
+    qpos[:, 7:] = np.clip(qpos[:, 7:] + np.random.default_rng(seed).normal(0.0, 0.02, sk.dof), low, high)
     sim.reset(qpos)
     sim.set_targets(sk.neutral_qpos[None, 7:])
     feet = scene.index.body[0, [sk.body_index("left_foot"), sk.body_index("right_foot")]]
     for _ in range(90):  # 3 s to settle
         sim.control_step()
+    return scene, sim, feet
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_a_perturbed_pd_stance_comes_to_rest_instead_of_chattering(seed):
+    """Held by its servos, a stance started slightly off the servo targets settles: no limit cycle between the
+    servos and the foot contacts keeps it vibrating, and so nothing walks the feet over the floor (with ankle
+    armature 0.02 the ankles kept chattering at ~0.2 rad/s and the feet turned up to 22 deg in 6 s)."""
+    scene, sim, feet = _perturbed_stance(seed)
     speeds, path = [], np.zeros(2)
     for _ in range(60):
         before = scene.data.xpos[feet, :2].copy()
@@ -181,20 +186,7 @@ def test_a_perturbed_pd_stance_comes_to_rest_instead_of_chattering(seed):
 
 @pytest.mark.parametrize("seed", [1, 2])
 def test_noslip_iterations_stop_the_creep_of_soft_friction(seed):
-    from pushstep.body.skeleton import skeleton
-
-    sk = skeleton()
-    scene = build_scene(single(), config=SceneConfig(noslip_iterations=2))
-    sim = Simulation(scene)
-    rng = np.random.default_rng(seed)
-    qpos = sk.neutral_qpos.copy()[None]
-    low, high = sk.joint_range.T
-    qpos[:, 7:] = np.clip(qpos[:, 7:] + rng.normal(0.0, 0.02, sk.dof), low, high)
-    sim.reset(qpos)
-    sim.set_targets(sk.neutral_qpos[None, 7:])
-    feet = scene.index.body[0, [sk.body_index("left_foot"), sk.body_index("right_foot")]]
-    for _ in range(90):
-        sim.control_step()
+    scene, sim, feet = _perturbed_stance(seed, SceneConfig(noslip_iterations=2))
     start = scene.data.xpos[feet, :2].copy()
     for _ in range(60):
         sim.control_step()
