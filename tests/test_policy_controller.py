@@ -28,10 +28,10 @@ def _policy_file(tmp_path, env_config: EnvConfig):
     return path
 
 
-@pytest.mark.parametrize("smoothing", [0.0, 0.5])
-def test_controller_reproduces_the_env_targets(tmp_path, smoothing):
+@pytest.mark.parametrize("smoothing,observe_heading", [(0.0, False), (0.5, False), (0.5, True)])
+def test_controller_reproduces_the_env_targets(tmp_path, smoothing, observe_heading):
     cfg = EnvConfig(n_envs=2, n_scenes=1, episode_s=2.0, no_push_probability=1.0, joint_noise_rad=0.0,
-                    action_smoothing=smoothing)
+                    action_smoothing=smoothing, observe_heading=observe_heading)
     path = _policy_file(tmp_path, cfg)
     actor, loaded_cfg, _ = load_policy(path)
     assert loaded_cfg.action_smoothing == smoothing
