@@ -45,7 +45,7 @@ def plot_com(result: dict, path: Path, title: str) -> Path:
     return path
 
 
-def run_demo(out: Path, policy: str | None = "default", force_N: float = 120.0) -> dict[str, Path]:
+def run_demo(out: Path, policy: str | None = "default", force_N: float = 100.0) -> dict[str, Path]:
     out.mkdir(parents=True, exist_ok=True)
     policy_path = default_policy_path() if policy == "default" else (None if policy in (None, "none") else Path(policy))
     controller = None
