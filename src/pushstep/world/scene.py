@@ -162,7 +162,7 @@ class Scene:
         if len(ids) == 0:
             return
         self.retired[ids] = True
-        self._write_collision_bits()
+        self._write_collision_bits()  # before mj_forward: the contacts it finds are those of the next step
         qpos = neutral_qpos(self.skeleton, self.data.xpos[self.index.root_body[ids], :2], self.layout.headings[ids])
         self.data.qpos[self.index.qpos[ids]] = qpos
         self.data.qvel[self.index.qvel[ids]] = 0.0
