@@ -52,6 +52,29 @@ def test_strong_push_fells_pd_hold_and_terminates():
     env.close()
 
 
+def test_an_agents_reset_leaves_the_other_agents_histories_one_frame_apart():
+    # Regression: a reset used to shift every agent's history a second time, so the others' latest frame
+    # appeared twice (a frozen step in their observations and discriminator windows).
+    env = small_env(no_push_probability=1.0)
+    env.reset()
+    env.episode_step[0] = env.max_steps - 3  # agent 0 times out alone
+    saw_reset = False
+    for _ in range(6):
+        before = env.hist_pos.copy()
+        obs, _, fell, cut, info = env.step(np.zeros((4, env.act_dim)))
+        done = fell | cut
+        saw_reset |= done[0] and not done[1:].any()
+        kept = ~done
+        np.testing.assert_array_equal(env.hist_pos[kept, :-1], before[kept, 1:])
+        assert (np.abs(env.hist_pos[kept, -1] - env.hist_pos[kept, -2]).max(axis=(1, 2)) > 0).all()
+        if done.any():  # a new episode starts from one frame repeated, and its observation says so
+            assert (env.hist_pos[done] == env.hist_pos[done, -1:]).all()
+            np.testing.assert_allclose(obs[done], env.observe()[done])
+            assert not np.allclose(info["final_obs"][done], obs[done])
+    assert saw_reset
+    env.close()
+
+
 def test_env_state_round_trip_is_exact():
     env = small_env()
     env.reset()

@@ -72,7 +72,7 @@ class AdaptedActor(GaussianPolicy):
         obs_normalised = base.obs_norm(obs[..., : self.base_obs_dim])
         extra_normalised = self.extra_norm(obs[..., self.base_obs_dim :])
         injected = act(self.injection_input(torch.cat([obs_normalised, extra_normalised], dim=-1)))
-        h = act(base.hidden[0](obs_normalised) + self.injection_output(injected))
+        h = act(base.input_layer(obs_normalised) + self.injection_output(injected))
         for layer, adapter in zip(list(base.hidden)[1:], self.internal_adapters):
             h = act(layer(h) + adapter(h))
         return h

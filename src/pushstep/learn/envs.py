@@ -197,25 +197,41 @@ class PushRecoveryEnv:
         self.state: dict[str, np.ndarray] = {}
 
     # ----- reading the simulation ---------------------------------------------------------------
-    def _read(self) -> dict[str, np.ndarray]:
-        """Everything observations and rewards need, for all agents (current state, last step's contacts)."""
-        parts = [read_scene(p.sim, self._feet) for p in self.parts]
+    def _read(self, ids: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Everything observations and rewards need (current state, last step's contacts), for global agent
+        ``ids`` in increasing order (None: all agents)."""
+        parts = []
+        for part in self.parts:
+            if ids is None:
+                parts.append(read_scene(part.sim, self._feet))
+                continue
+            local = ids[(ids >= part.ids.start) & (ids < part.ids.stop)] - part.ids.start
+            if len(local):
+                parts.append(read_scene(part.sim, self._feet, local))
         return {k: np.concatenate([d[k] for d in parts]) for k in parts[0]}
 
-    def _push_history(self, state: dict[str, np.ndarray], fill: np.ndarray | None = None) -> None:
-        new = (state["pos"], state["rot"], state["lin_vel"], state["ang_vel"])
-        for hist, value in zip((self.hist_pos, self.hist_rot, self.hist_lin, self.hist_ang), new):
+    def _histories(self) -> tuple[np.ndarray, ...]:
+        return self.hist_pos, self.hist_rot, self.hist_lin, self.hist_ang
+
+    @staticmethod
+    def _frame(state: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
+        return state["pos"], state["rot"], state["lin_vel"], state["ang_vel"]
+
+    def _push_history(self, state: dict[str, np.ndarray]) -> None:
+        """Append one control frame to every agent's history."""
+        for hist, value in zip(self._histories(), self._frame(state)):
             hist[:, :-1] = hist[:, 1:]
             hist[:, -1] = value
-            if fill is not None and fill.any():
-                hist[fill] = value[fill][:, None]
 
-    def observe(self) -> np.ndarray:
-        obs = observation(self.hist_pos[:, -OBS_FRAMES:], self.hist_rot[:, -OBS_FRAMES:],
-                          self.hist_lin[:, -OBS_FRAMES:], self.hist_ang[:, -OBS_FRAMES:])
+    def observe(self, ids: np.ndarray | None = None) -> np.ndarray:
+        """Observations (N, obs_dim) of every agent, or (len(ids), obs_dim) of agents ``ids``."""
+        rows = slice(None) if ids is None else ids
+        obs = observation(self.hist_pos[rows, -OBS_FRAMES:], self.hist_rot[rows, -OBS_FRAMES:],
+                          self.hist_lin[rows, -OBS_FRAMES:], self.hist_ang[rows, -OBS_FRAMES:])
         if not self.config.observe_heading:
             return obs
-        return np.concatenate([obs, heading_features(yaw_of(self.hist_rot[:, -1, 0]), self.heading0)], axis=1)
+        heading = yaw_of(self.hist_rot[rows, -1, 0])
+        return np.concatenate([obs, heading_features(heading, self.heading0[rows])], axis=1)
 
     def disc_windows(self) -> np.ndarray:
         """(N, 5, F) discriminator windows of the latest frames."""
@@ -302,16 +318,19 @@ class PushRecoveryEnv:
     def reset(self, pushes: dict[str, np.ndarray] | None = None, noise: bool = True) -> np.ndarray:
         """Start new episodes for every agent; returns observations (N, obs_dim)."""
         self.reset_agents(np.arange(self.n), pushes, noise)
-        self.state = self._read_after_reset(np.ones(self.n, dtype=bool))
+        self.state = self._read()
+        self._start_history(np.arange(self.n), self.state)
         return self.observe()
 
-    def _read_after_reset(self, reset: np.ndarray) -> dict[str, np.ndarray]:
-        state = self._read()
-        self._push_history(state, fill=reset)
-        self.heading0[reset] = np.where(np.isnan(self._start_heading), state["heading"], self._start_heading)[reset]
-        self.prev_feet[reset] = state["foot_pos"][reset]
-        self.prev_contact[reset] = state["foot_contact"][reset]
-        return state
+    def _start_history(self, ids: np.ndarray, fresh: dict[str, np.ndarray]) -> None:
+        """Fill the whole history of agents ``ids`` with their first frame ``fresh`` (rows like ``ids``) and
+        start their heading and foot bookkeeping; the other agents' histories are left as they are."""
+        for hist, value in zip(self._histories(), self._frame(fresh)):
+            hist[ids] = value[:, None]
+        start = self._start_heading[ids]
+        self.heading0[ids] = np.where(np.isnan(start), fresh["heading"], start)
+        self.prev_feet[ids] = fresh["foot_pos"]
+        self.prev_contact[ids] = fresh["foot_contact"]
 
     # ----- stepping ----------------------------------------------------------------------------
     def targets(self, actions: np.ndarray) -> np.ndarray:
@@ -352,9 +371,15 @@ class PushRecoveryEnv:
         self._finished["fell"] += int((fallen & pushed).sum())
         self._finished["survived"] += int((truncated & pushed).sum())
         if self.auto_reset and done.any():
-            self.reset_agents(np.flatnonzero(done))
-            state = self._read_after_reset(done)
-            obs = self.observe()
+            ids = np.flatnonzero(done)
+            self.reset_agents(ids)
+            fresh = self._read(ids)
+            self._start_history(ids, fresh)
+            state = {k: v.copy() for k, v in state.items()}
+            for k, v in fresh.items():
+                state[k][ids] = v
+            obs = obs.copy()  # info["final_obs"] keeps the observation before the reset
+            obs[ids] = self.observe(ids)
         self.state = state
         return obs, rewards, fallen, truncated, info
 
@@ -469,14 +494,16 @@ def _rest_com_height() -> float:
     return float(data.subtree_com[1, 2])
 
 
-def read_scene(sim: Simulation, feet: list[int]) -> dict[str, np.ndarray]:
-    """Link states, CoM, momenta, foot contacts and CoP of every agent of one simulation (current state,
-    contacts of its last physics step)."""
+def read_scene(sim: Simulation, feet: list[int], agents: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Link states, CoM, momenta, foot contacts and CoP of the agents of one simulation (current state,
+    contacts of its last physics step); ``agents``: local indices in increasing order (None: all)."""
     scene, data, model, index = sim.scene, sim.scene.data, sim.scene.model, sim.scene.index
     n = scene.n_agents
-    bodies = index.body
-    rot = data.xmat[bodies].reshape(n, -1, 3, 3)
-    omega, v = body_velocities(data.cvel[bodies], data.xipos[bodies], data.subtree_com[index.root_body][:, None, :])
+    rows = np.arange(n) if agents is None else np.asarray(agents, dtype=int)
+    m = len(rows)
+    bodies = index.body[rows]
+    rot = data.xmat[bodies].reshape(m, -1, 3, 3)
+    omega, v = body_velocities(data.cvel[bodies], data.xipos[bodies], data.subtree_com[index.root_body[rows]][:, None, :])
     contacts = sim.last_contacts
     foot_contact = np.zeros((n, 2), dtype=bool)
     nonfoot = np.zeros(n, dtype=bool)
@@ -487,18 +514,18 @@ def read_scene(sim: Simulation, feet: list[int]) -> dict[str, np.ndarray]:
         agent = contacts.agent.max(axis=1)
         local_body = np.where(contacts.agent[:, 0] >= 0, contacts.body[:, 0], contacts.body[:, 1])
         is_left, is_right = local_body == feet[0], local_body == feet[1]
-        rows = on_floor & (agent >= 0) & (is_left | is_right) & (contacts.normal_force > 1e-6)
-        cop, fz = centre_of_pressure(contacts.position[rows], contacts.normal_force[rows], agent[rows], n)
-        foot_contact[agent[rows], is_right[rows].astype(int)] = True
+        hits = on_floor & (agent >= 0) & (is_left | is_right) & (contacts.normal_force > 1e-6)
+        cop, fz = centre_of_pressure(contacts.position[hits], contacts.normal_force[hits], agent[hits], n)
+        foot_contact[agent[hits], is_right[hits].astype(int)] = True
         nonfoot[agent[on_floor & (agent >= 0) & ~(is_left | is_right)]] = True
-    soles = np.stack([data.site_xpos[index.site[name]] for name in SOLE_SITES], axis=1)  # (n, 8, 3)
+    soles = np.stack([data.site_xpos[index.site[name][rows]] for name in SOLE_SITES], axis=1)  # (m, 8, 3)
     sole_centres = np.stack([soles[:, :4, :2].mean(axis=1), soles[:, 4:, :2].mean(axis=1)], axis=1)
     energy = kinetic_energy(model.body_mass[bodies], model.body_inertia[bodies], v, omega,
-                            data.ximat[bodies].reshape(n, -1, 3, 3))
-    return {"pos": data.xpos[bodies].copy(), "rot": rot.copy(), "lin_vel": v, "ang_vel": omega,
-            "com": data.sensordata[index.sensor_com].copy(), "com_vel": data.sensordata[index.sensor_linvel].copy(),
-            "ang_mom": data.sensordata[index.sensor_angmom].copy(), "cop": cop, "cop_valid": fz > 1e-6, "fz": fz,
-            "foot_contact": foot_contact, "nonfoot_ground": nonfoot,
-            "sole_centres": sole_centres, "foot_pos": data.xpos[bodies[:, feet]].copy(),
+                            data.ximat[bodies].reshape(m, -1, 3, 3))
+    return {"pos": data.xpos[bodies], "rot": rot, "lin_vel": v, "ang_vel": omega,
+            "com": data.sensordata[index.sensor_com[rows]], "com_vel": data.sensordata[index.sensor_linvel[rows]],
+            "ang_mom": data.sensordata[index.sensor_angmom[rows]], "cop": cop[rows], "cop_valid": fz[rows] > 1e-6,
+            "fz": fz[rows], "foot_contact": foot_contact[rows], "nonfoot_ground": nonfoot[rows],
+            "sole_centres": sole_centres, "foot_pos": data.xpos[bodies[:, feet]],
             "kinetic_energy": energy, "heading": yaw_of(rot[:, 0]),
-            "head_height": data.site_xpos[index.site["head_top"], 2].copy()}
+            "head_height": data.site_xpos[index.site["head_top"][rows], 2]}

@@ -47,10 +47,18 @@ def make_output_layer(in_dim: int, out_dim: int, gain: float, bias: float = 0.0)
     return layer
 
 
-def run_mlp(layers: nn.ModuleList, activation: nn.Module, x: torch.Tensor) -> torch.Tensor:
-    """Apply ``activation(layer(x))`` for every layer in turn."""
-    for layer in layers:
-        x = activation(layer(x))
+def linear_bf16(layer: nn.Linear, x: torch.Tensor) -> torch.Tensor:
+    """``layer(x)`` with the matrix product (forward and weight gradient) in bfloat16 and the result, bias
+    and parameters in float32. On CPUs with AVX512-BF16 this halves the cost of the wide observation layer;
+    the pre-activations carry a relative error of about 2**-8."""
+    product = x.to(torch.bfloat16) @ layer.weight.to(torch.bfloat16).t()
+    return product.to(x.dtype) + layer.bias
+
+
+def run_mlp(layers: nn.ModuleList, activation: nn.Module, x: torch.Tensor, bf16_input_layer: bool = False) -> torch.Tensor:
+    """Apply ``activation(layer(x))`` for every layer in turn (the first in bfloat16 if ``bf16_input_layer``)."""
+    for k, layer in enumerate(layers):
+        x = activation(linear_bf16(layer, x) if bf16_input_layer and k == 0 else layer(x))
     return x
 
 
@@ -92,6 +100,9 @@ class ActorConfig:
     """Upper clamp of the standard deviation."""
     obs_clip: float = 5.0
     """Normalised observations are clamped to +-obs_clip."""
+    bf16_input_layer: bool = False
+    """Compute the first hidden layer's matrix product in bfloat16 (:func:`linear_bf16`), everywhere the actor
+    runs (training, evaluation, shipped policy)."""
 
 
 class Actor(GaussianPolicy):
@@ -127,7 +138,12 @@ class Actor(GaussianPolicy):
 
     def features(self, obs_normalised: torch.Tensor) -> torch.Tensor:
         """Output of the last hidden layer for already-normalised observations."""
-        return run_mlp(self.hidden, self.activation, obs_normalised)
+        return run_mlp(self.hidden, self.activation, obs_normalised, self.config.bf16_input_layer)
+
+    def input_layer(self, obs_normalised: torch.Tensor) -> torch.Tensor:
+        """Pre-activation of the first hidden layer (what :meth:`features` computes first)."""
+        first = self.hidden[0]
+        return linear_bf16(first, obs_normalised) if self.config.bf16_input_layer else first(obs_normalised)
 
     def log_std(self, features: torch.Tensor) -> torch.Tensor:
         """Clamped log-std ``(B, act_dim)`` for the given features."""
@@ -153,6 +169,8 @@ class CriticConfig:
     """Hidden activation: "elu", "relu6" or "relu"."""
     obs_clip: float = 5.0
     """Normalised observations are clamped to +-obs_clip."""
+    bf16_input_layer: bool = False
+    """Compute the first hidden layer's matrix product in bfloat16 (:func:`linear_bf16`)."""
 
 
 class MultiCritic(nn.Module):
@@ -178,7 +196,7 @@ class MultiCritic(nn.Module):
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """Normalised values ``(B, K)`` for raw observations ``(B, obs_dim)``."""
-        return self.value_head(run_mlp(self.hidden, self.activation, self.obs_norm(obs)))
+        return self.value_head(run_mlp(self.hidden, self.activation, self.obs_norm(obs), self.config.bf16_input_layer))
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         """Values ``(B, K)`` in reward units."""

@@ -45,12 +45,13 @@ class RunningNorm(nn.Module):
     @torch.no_grad()
     def update(self, x: torch.Tensor) -> None:
         """Merge a batch ``(..., *shape)`` into the running statistics."""
-        batch = x.detach().reshape(-1, *self.shape).to(torch.float64)
-        batch_count = batch.shape[0]
-        if batch_count == 0:
-            return
-        batch_mean = batch.mean(dim=0)
-        batch_var = batch.var(dim=0, correction=0)
+        moments = batch_moments(x, self.shape)
+        if moments is not None:
+            self.merge(*moments)
+
+    @torch.no_grad()
+    def merge(self, batch_mean: torch.Tensor, batch_var: torch.Tensor, batch_count: int) -> None:
+        """Merge a batch given by its float64 mean, population variance and size."""
         total = self.count + batch_count
         delta = batch_mean - self.mean
         merged_m2 = self.var * self.count + batch_var * batch_count + delta.square() * self.count * batch_count / total
@@ -73,3 +74,11 @@ class RunningNorm(nn.Module):
 
     def extra_repr(self) -> str:
         return f"shape={self.shape}, clip={self.clip}"
+
+
+def batch_moments(x: torch.Tensor, shape: tuple[int, ...]) -> tuple[torch.Tensor, torch.Tensor, int] | None:
+    """Float64 mean, population variance and count of ``x (..., *shape)``; None for an empty batch."""
+    batch = x.detach().reshape(-1, *shape).to(torch.float64)
+    if batch.shape[0] == 0:
+        return None
+    return batch.mean(dim=0), batch.var(dim=0, correction=0), batch.shape[0]

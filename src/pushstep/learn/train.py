@@ -33,15 +33,17 @@ from pushstep.learn.nets import Actor, ActorConfig, CriticConfig, MultiCritic
 from pushstep.learn.observations import HEADING_FEATURES
 from pushstep.learn.ppo import PPOBatch, PPOConfig, PPOUpdater
 from pushstep.learn.reference_states import ReferenceStates, clip_states, reference_states
+from pushstep.learn.normalizer import batch_moments
 from pushstep.learn.rewards import WEIGHTS
 from pushstep.learn.trials import grid, run_trials
 from pushstep.learn.widen import FIRST_LAYER, widen_adam_state, widen_network_state
 
 COLUMNS = ("imitation", "balance", "quality")
 RESUME_MAY_CHANGE = ("total_samples", "checkpoint_minutes", "probe_every_iters", "torch_threads", "disc_lr",
-                     "overlap_update")
-"""Config keys a resumed run may change (the budget, bookkeeping and the discriminator's learning rate, which
-is the knob for a discriminator that wins too fast); any other change is refused."""
+                     "overlap_update", "actor.bf16_input_layer", "critic.bf16_input_layer")
+"""Config keys a resumed run may change (the budget, bookkeeping, the arithmetic precision of the wide input
+layers and the discriminator's learning rate, which is the knob for a discriminator that wins too fast); any
+other change is refused. A dotted key names a field of a section."""
 
 
 @dataclass(frozen=True)
@@ -93,9 +95,10 @@ class TrainConfig:
     """PPO hyper-parameters (gamma 0.97: a fall shows ~1 s after the push; 0.95 looks ~0.7 s ahead). The actor
     lr is KL-adapted from 1e-4 (it settles at 3-8e-6)."""
     actor: ActorConfig = field(default_factory=lambda: ActorConfig(hidden=(256, 256), init_std=0.08, min_std=0.02,
-                                                                   max_std=0.3))
-    """Policy network (exploration std 0.08: at 0.03 the KL-adapted lr sat at 3-5e-6 and learning crawled)."""
-    critic: CriticConfig = field(default_factory=lambda: CriticConfig(hidden=(256, 256)))
+                                                                   max_std=0.3, bf16_input_layer=True))
+    """Policy network (exploration std 0.08: at 0.03 the KL-adapted lr sat at 3-5e-6 and learning crawled; the
+    observation layer in bfloat16: the update is 22% faster, the action means move by 0.4% of the std)."""
+    critic: CriticConfig = field(default_factory=lambda: CriticConfig(hidden=(256, 256), bf16_input_layer=True))
     """Multi-critic value network."""
     disc: DiscriminatorConfig = field(default_factory=lambda: DiscriminatorConfig(hidden=(256, 128), instance_noise=0.5))
     """Discriminator network (hinge with instance noise; DiscriminatorConfig.calibration_weight says why not
@@ -392,8 +395,10 @@ class Trainer:
         rew = ro.rewards.copy()
         obs_t = torch.from_numpy(ro.obs)
         flat_obs = obs_t[:steps].reshape(steps * n, -1)
-        self.actor.obs_norm.update(flat_obs)
-        self.critic.obs_norm.update(flat_obs)
+        moments = batch_moments(flat_obs, self.actor.obs_norm.shape)  # once for both normalisers
+        if moments is not None:
+            self.actor.obs_norm.merge(*moments)
+            self.critic.obs_norm.merge(*moments)
         fake_t = torch.from_numpy(ro.fake.reshape((steps * n,) + self.real.shape[1:]))
         r_imit = self.disc.reward(fake_t)
         rew[..., 0] = (0.5 * (r_imit + 1.0)).reshape(steps, n).numpy()
@@ -508,6 +513,18 @@ def policy_payload(trainer: Trainer) -> dict[str, Any]:
             "lineage": [{k: v for k, v in run.items() if k != "config_toml"} for run in trainer.lineage]}
 
 
+def with_resumable_keys(saved: TrainConfig, config: TrainConfig) -> TrainConfig:
+    """``saved`` with every :data:`RESUME_MAY_CHANGE` key taken from ``config``."""
+    for key in RESUME_MAY_CHANGE:
+        section, _, name = key.rpartition(".")
+        if section:
+            part = dataclasses.replace(getattr(saved, section), **{name: getattr(getattr(config, section), name)})
+            saved = dataclasses.replace(saved, **{section: part})
+        else:
+            saved = dataclasses.replace(saved, **{name: getattr(config, name)})
+    return saved
+
+
 def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = False,
                    stop_after_iterations: int | None = None, progress: bool = True,
                    init_from: str | Path | None = None) -> dict[str, Any]:
@@ -528,7 +545,7 @@ def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = Fals
     if resume and ckpt_path.exists():
         state = load_checkpoint(ckpt_path)
         saved = saved_config(state["config"])
-        if dataclasses.replace(saved, **{k: getattr(config, k) for k in RESUME_MAY_CHANGE}) != config:
+        if with_resumable_keys(saved, config) != config:
             raise ValueError(f"config differs from {ckpt_path}'s beyond {', '.join(RESUME_MAY_CHANGE)}; "
                              f"its config is in {out / 'config.toml'}")
         trainer.load_state_dict(state)
