@@ -72,3 +72,19 @@ def test_widened_networks_compute_what_the_old_ones_did():
     new_opt.load_state_dict(widened)
     moments = [m["exp_avg"] for m in new_opt.state_dict()["state"].values()]
     assert any(tuple(m.shape) == (8, 8) and torch.all(m[:, 6:] == 0) for m in moments)
+
+
+def test_bf16_input_layer_matches_float32_to_bfloat16_precision_and_trains_float32_weights():
+    torch.manual_seed(0)
+    obs = torch.randn(512, 40)
+    exact = Actor(40, 6, ActorConfig(hidden=(64, 32)))
+    fast = Actor(40, 6, ActorConfig(hidden=(64, 32), bf16_input_layer=True))
+    fast.load_state_dict(exact.state_dict())
+    pre_exact = exact.hidden[0](obs)
+    pre_fast = fast.input_layer(obs)
+    assert pre_fast.dtype == torch.float32
+    error = (pre_fast - pre_exact).abs().max() / pre_exact.abs().max()
+    assert 0 < error < 2 ** -7  # rounded, but only to bfloat16's 8-bit mantissa
+    fast.distribution(obs).mean.square().sum().backward()
+    grad = fast.hidden[0].weight.grad
+    assert grad is not None and grad.dtype == torch.float32 and grad.abs().sum() > 0

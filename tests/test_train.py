@@ -50,6 +50,20 @@ def test_resume_after_stop_equals_uninterrupted_run(tmp_path, capsys, overlap, i
     assert [h["samples"] for h in resumed["history"]] == [h["samples"] for h in full["history"]]
 
 
+def test_resume_may_switch_the_input_layer_precision_but_nothing_else(tmp_path, capsys):
+    exact = replace(smoke(2 * 8 * 32), actor=replace(smoke().actor, bf16_input_layer=False),
+                    critic=replace(smoke().critic, bf16_input_layer=False))
+    train_pretrain(exact, tmp_path / "run", stop_after_iterations=1, progress=False)
+    fast = replace(exact, actor=replace(exact.actor, bf16_input_layer=True),
+                   critic=replace(exact.critic, bf16_input_layer=True))
+    with pytest.raises(ValueError, match="config differs"):
+        train_pretrain(replace(fast, ppo=replace(fast.ppo, epochs=fast.ppo.epochs + 1)), tmp_path / "run",
+                       resume=True, progress=False)
+    resumed = train_pretrain(fast, tmp_path / "run", resume=True, progress=False)
+    assert resumed["samples"] == fast.total_samples
+    assert torch.load(tmp_path / "run" / "policy.pt", weights_only=False)["actor_config"]["bf16_input_layer"]
+
+
 def test_killed_process_resumes_from_its_checkpoint(tmp_path, capsys):
     out = tmp_path / "run"
     cfg_path = tmp_path / "slow.toml"

@@ -140,7 +140,8 @@ def config_from_dict(values: dict[str, Any]) -> TrainConfig:
 
 
 ADDED_LATER: dict[tuple[str, str], Any] = {("env", "action_smoothing"): 0.0, ("disc", "instance_noise"): 0.0,
-                                          ("env", "observe_heading"): False}
+                                          ("env", "observe_heading"): False, ("actor", "bf16_input_layer"): False,
+                                          ("critic", "bf16_input_layer"): False}
 """Keys newer than some saved runs, with the value that reproduces a run saved before the key existed (today's
 defaults differ)."""
 
