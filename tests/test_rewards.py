@@ -68,6 +68,20 @@ def test_quality_terms_and_total():
     np.testing.assert_allclose(total, [0.6 + 0.4 + 0.2, 0.0])
 
 
+def test_wide_heading_term_keeps_a_gradient_where_the_narrow_one_is_flat():
+    narrow, wide = R.RewardConfig(), R.RewardConfig(heading_wide_share=0.5)
+    turns = np.deg2rad([0.0, 90.0, 100.0, 170.0, 180.0])
+
+    def heading_part(cfg):  # r_quality with perfect feet and no effort isolates r_heading
+        return 3 * R.r_quality(np.zeros(5), turns, np.zeros(5), np.zeros(5), cfg) - 2
+
+    n, w = heading_part(narrow), heading_part(wide)
+    np.testing.assert_allclose([n[0], w[0], w[-1]], [1.0, 1.0, 0.5 * np.exp(-np.pi / 0.35)], atol=1e-12)
+    assert n[1] - n[2] < 0.01 < w[1] - w[2]  # 90 -> 100 deg: the narrow term barely moves
+    assert w[3] > w[4] and np.all(np.diff(w) < 0)
+    np.testing.assert_allclose(w[1], 0.5 * np.exp(-np.pi / 2 / 0.35) + 0.25)
+
+
 @pytest.mark.parametrize("n", [1, 5])
 def test_vectorised_shapes(n):
     rng = np.random.default_rng(0)

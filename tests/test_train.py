@@ -122,9 +122,10 @@ def test_init_from_a_run_blind_to_the_heading_widens_its_networks(tmp_path, caps
 def test_saved_config_keeps_the_behaviour_of_runs_older_than_a_key():
     values = dataclasses.asdict(load_config(None))
     assert values["env"]["action_smoothing"] > 0 and values["disc"]["instance_noise"] > 0  # today's defaults
-    del values["env"]["action_smoothing"], values["disc"]["instance_noise"]
+    del values["env"]["action_smoothing"], values["disc"]["instance_noise"], values["env"]["rewards"]["heading_wide_share"]
     old = saved_config(values)
     assert old.env.action_smoothing == 0.0 and old.disc.instance_noise == 0.0
+    assert old.env.rewards.heading_wide_share == 0.0
     assert saved_config(dataclasses.asdict(load_config(None))) == load_config(None)
 
 

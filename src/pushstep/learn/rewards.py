@@ -39,7 +39,11 @@ class RewardConfig:
     foot_slide_scale_m: float = 0.01
     """r_foot = exp(-sliding / scale), sliding = metres the supporting feet moved in one control step."""
     heading_scale_rad: float = 0.35
-    """r_heading = exp(-|heading - initial heading| / scale)."""
+    """Scale of r_heading's narrow term exp(-|heading - initial heading| / scale)."""
+    heading_wide_share: float = 0.0
+    """Share of r_heading given to the wide term (1 + cos(heading - initial heading)) / 2, whose gradient
+    reaches every deviation; the narrow term alone is flat beyond ~60 deg (exp(-3) at scale 0.35), where
+    policies that turn 45-140 deg away from a push get no signal back."""
     effort_scale_J: float = 20.0
     """r_effort = exp(-(KE - KE_com) / scale): kinetic energy beyond the whole-body translation."""
 
@@ -77,9 +81,12 @@ def internal_kinetic_energy(kinetic_energy: np.ndarray, mass: np.ndarray | float
 def r_quality(sliding_m: np.ndarray, heading: np.ndarray, heading0: np.ndarray, internal_energy: np.ndarray,
               cfg: RewardConfig = RewardConfig()) -> np.ndarray:
     """r_quality = (r_foot + r_heading + r_effort) / 3 in [0, 1], with r_foot = exp(-sliding / s_f),
-    r_heading = exp(-|wrap(heading - heading0)| / s_h), r_effort = exp(-KE_internal / s_e)."""
+    r_heading = (1 - w) exp(-|d| / s_h) + w (1 + cos d) / 2 for the turn d = wrap(heading - heading0) and
+    w = ``heading_wide_share``, r_effort = exp(-KE_internal / s_e)."""
     r_foot = np.exp(-sliding_m / cfg.foot_slide_scale_m)
-    r_heading = np.exp(-np.abs(wrap_angle(heading - heading0)) / cfg.heading_scale_rad)
+    turn = wrap_angle(heading - heading0)
+    w = cfg.heading_wide_share
+    r_heading = (1.0 - w) * np.exp(-np.abs(turn) / cfg.heading_scale_rad) + w * 0.5 * (1.0 + np.cos(turn))
     r_effort = np.exp(-internal_energy / cfg.effort_scale_J)
     return (r_foot + r_heading + r_effort) / 3.0
 

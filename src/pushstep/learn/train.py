@@ -34,7 +34,7 @@ from pushstep.learn.observations import HEADING_FEATURES
 from pushstep.learn.ppo import PPOBatch, PPOConfig, PPOUpdater
 from pushstep.learn.reference_states import ReferenceStates, clip_states, reference_states
 from pushstep.learn.normalizer import batch_moments
-from pushstep.learn.rewards import WEIGHTS
+from pushstep.learn.rewards import WEIGHTS, RewardConfig
 from pushstep.learn.trials import grid, run_trials
 from pushstep.learn.widen import FIRST_LAYER, widen_adam_state, widen_network_state
 
@@ -87,9 +87,10 @@ class TrainConfig:
     is ~0 for the policy (the imitation term once the discriminator wins) carries no survival signal, yet its
     standardised advantage keeps 60% of the weight."""
     env: EnvConfig = field(default_factory=lambda: EnvConfig(reference_start_probability=0.5, action_smoothing=0.5,
-                                                             observe_heading=True))
+                                                             observe_heading=True,
+                                                             rewards=RewardConfig(heading_wide_share=0.5)))
     """The training environment (half the episodes start from reference-clip states; PD targets low-passed; the
-    start heading observed)."""
+    start heading observed; r_heading half wide, RewardConfig.heading_wide_share)."""
     ppo: PPOConfig = field(default_factory=lambda: PPOConfig(
         epochs=5, minibatch_size=1024, actor_lr=1e-4, critic_lr=3e-4, actor_lr_min=1e-6, gamma=0.97))
     """PPO hyper-parameters (gamma 0.97: a fall shows ~1 s after the push; 0.95 looks ~0.7 s ahead). The actor
@@ -139,18 +140,22 @@ def config_from_dict(values: dict[str, Any]) -> TrainConfig:
     return _replace_nested(TrainConfig(), values, "root")
 
 
-ADDED_LATER: dict[tuple[str, str], Any] = {("env", "action_smoothing"): 0.0, ("disc", "instance_noise"): 0.0,
-                                          ("env", "observe_heading"): False, ("actor", "bf16_input_layer"): False,
-                                          ("critic", "bf16_input_layer"): False}
-"""Keys newer than some saved runs, with the value that reproduces a run saved before the key existed (today's
-defaults differ)."""
+ADDED_LATER: dict[tuple[str, ...], Any] = {
+    ("env", "action_smoothing"): 0.0, ("disc", "instance_noise"): 0.0, ("env", "observe_heading"): False,
+    ("actor", "bf16_input_layer"): False, ("critic", "bf16_input_layer"): False,
+    ("env", "rewards", "heading_wide_share"): 0.0}
+"""Keys (paths of section names, then the key) newer than some saved runs, with the value that reproduces a
+run saved before the key existed (today's defaults differ)."""
 
 
 def saved_config(values: dict[str, Any]) -> TrainConfig:
     """The config of a saved run (a checkpoint's ``config`` dict): keys it predates take their old value."""
     values = copy.deepcopy(values)
-    for (section, key), old_value in ADDED_LATER.items():
-        values.setdefault(section, {}).setdefault(key, old_value)
+    for path, old_value in ADDED_LATER.items():
+        table = values
+        for section in path[:-1]:
+            table = table.setdefault(section, {})
+        table.setdefault(path[-1], old_value)
     return config_from_dict(values)
 
 
