@@ -34,6 +34,7 @@ def test_evaluate_keys_and_ranges(policy):
     recovered = result["success_rate"] > 0
     assert (result["heading_dev_deg_recovered"] is not None) == recovered
     assert (result["foot_sliding_cm_recovered"] is not None) == recovered
+    assert result["heading_dev_deg_recovered_by_force"]["400"] is None  # nobody recovered from 400 N
     json.dumps(result)
 
 

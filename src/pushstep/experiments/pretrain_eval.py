@@ -116,10 +116,16 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
         # the Table-1 measures over the recovered trials only: a fall ends a trial turned and slid by the fall
         "heading_dev_deg_recovered": float(res.heading_dev_deg[res.success].mean()) if res.success.any() else None,
         "foot_sliding_cm_recovered": float(res.foot_sliding_cm[res.success].mean()) if res.success.any() else None,
+        "heading_dev_deg_recovered_by_force": {f"{x:g}": _mean_or_none(res.heading_dev_deg[res.success & (res.force_N == x)])
+                                               for x in np.unique(res.force_N)},
     }
     if out_dir is not None:
         result["figures"] = write_figures(policy, env_config, Path(out_dir), seed)
     return result
+
+
+def _mean_or_none(values: np.ndarray) -> float | None:
+    return float(values.mean()) if len(values) else None
 
 
 def _reference_com(angle_deg: float = 0.0, duration_s: float = 1.0) -> list[tuple[float, np.ndarray, np.ndarray]]:
