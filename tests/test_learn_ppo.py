@@ -80,3 +80,33 @@ def test_ppo_improves_gaussian_bandit():
     final_reward = rewards_of(actor.act(obs, deterministic=True)[0]).mean().item()
     assert final_reward > initial_reward + 0.2  # initial about -0.37, optimum 0
     assert set(stats) >= {"policy_loss", "value_loss_0", "value_loss_1", "approx_kl", "clip_fraction", "actor_lr"}
+
+
+def test_symmetry_weight_makes_the_actor_mirror_symmetric():
+    from pushstep.body.skeleton import skeleton
+    from pushstep.learn.envs import OBS_FRAMES
+    from pushstep.learn.mirror import observation_mirror, symmetry_loss
+
+    torch.manual_seed(0)
+    dim, act = OBS_FRAMES * 16 * 15 + 2, skeleton().dof
+    mirror = observation_mirror(OBS_FRAMES, True)
+    actor = Actor(dim, act, ActorConfig(hidden=(32,)))
+    with torch.no_grad():
+        actor.mean_head.weight.normal_(0, 0.3)  # an asymmetric start
+    critic = MultiCritic(dim, 2, CriticConfig(hidden=(16,)))
+    obs = torch.randn(512, dim)
+    before = symmetry_loss(actor, obs, mirror).item()
+    config = PPOConfig(epochs=2, minibatch_size=256, actor_lr=1e-3, target_kl=None, symmetry_weight=1.0)
+    updater = PPOUpdater(actor, critic, [0.5, 0.5], config, obs_mirror=mirror)
+    actions, logp = actor.act(obs)
+    zero = torch.zeros(512, 2)  # no reward signal: only the symmetry term moves the actor
+    for _ in range(20):
+        stats = updater.update(PPOBatch(obs, actions, logp, zero, zero))
+    assert symmetry_loss(actor, obs, mirror).item() < 0.2 * before
+    assert "symmetry_loss" in stats
+    try:
+        PPOUpdater(actor, critic, [0.5, 0.5], config)
+    except ValueError as error:
+        assert "mirror" in str(error)
+    else:
+        raise AssertionError("symmetry_weight without a mirror must be refused")

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from pushstep.learn.mirror import SignedPermutation, symmetry_loss
 from pushstep.learn.nets import GaussianPolicy, MultiCritic
 
 
@@ -96,6 +97,9 @@ class PPOConfig:
     """If True the critic regresses returns normalised per column by running statistics (PopArt-lite)."""
     entropy_coef: float = 0.0
     """Entropy bonus weight (ICCGAN uses none)."""
+    symmetry_weight: float = 0.0
+    """Weight of the mirror-symmetry loss on the actor (:func:`pushstep.learn.mirror.symmetry_loss`, needs the
+    updater's ``obs_mirror``); 0 = off."""
     gamma: float = 0.95
     """Discount factor used by :meth:`PPOUpdater.advantages`."""
     lam: float = 0.95
@@ -139,9 +143,13 @@ class PPOUpdater:
         critic: MultiCritic,
         reward_weights: Sequence[float],
         config: PPOConfig | None = None,
+        obs_mirror: SignedPermutation | None = None,
     ) -> None:
         torch.set_flush_denormal(True)
         self.config = config or PPOConfig()
+        if self.config.symmetry_weight > 0 and obs_mirror is None:
+            raise ValueError("ppo.symmetry_weight > 0 needs the observation mirror")
+        self.obs_mirror = obs_mirror
         self.actor = actor
         self.critic = critic
         self.reward_weights = torch.as_tensor(reward_weights, dtype=torch.float32)
@@ -248,8 +256,13 @@ class PPOUpdater:
         surrogate = torch.min(ratio * advantages, ratio.clamp(1.0 - cfg.clip_ratio, 1.0 + cfg.clip_ratio) * advantages)
         entropy = dist.entropy().sum(-1).mean()
         policy_loss = -surrogate.mean()
+        actor_loss = policy_loss - cfg.entropy_coef * entropy
+        symmetry = None
+        if cfg.symmetry_weight > 0:
+            symmetry = symmetry_loss(self.actor, obs, self.obs_mirror, mean=dist.mean)
+            actor_loss = actor_loss + cfg.symmetry_weight * symmetry
         self.actor_optimizer.zero_grad(set_to_none=True)
-        (policy_loss - cfg.entropy_coef * entropy).backward()
+        actor_loss.backward()
         nn.utils.clip_grad_norm_(self.actor_params, cfg.max_grad_norm)
         self.actor_optimizer.step()
 
@@ -276,6 +289,8 @@ class PPOUpdater:
             "clip_fraction": clip_fraction,
             "value_loss": value_loss.item(),
         }
+        if symmetry is not None:
+            stats["symmetry_loss"] = symmetry.item()
         for head, head_loss in enumerate(value_loss_per_head.tolist()):
             stats[f"value_loss_{head}"] = head_loss
         return stats

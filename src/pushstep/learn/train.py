@@ -27,13 +27,14 @@ import torch
 from pushstep.body.skeleton import HUMANOID_XML
 from pushstep.learn.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint, set_rng_states
 from pushstep.learn.discriminator import Discriminator, DiscriminatorConfig
-from pushstep.learn.envs import DISC_FRAMES, EnvConfig, PushRecoveryEnv
+from pushstep.learn.envs import DISC_FRAMES, OBS_FRAMES, EnvConfig, PushRecoveryEnv
 from pushstep.learn.features import reference_windows, sway_clips
+from pushstep.learn.mirror import observation_mirror
 from pushstep.learn.nets import Actor, ActorConfig, CriticConfig, MultiCritic
 from pushstep.learn.observations import HEADING_FEATURES
 from pushstep.learn.ppo import PPOBatch, PPOConfig, PPOUpdater
-from pushstep.learn.reference_states import ReferenceStates, clip_states, reference_states
 from pushstep.learn.normalizer import batch_moments
+from pushstep.learn.reference_states import ReferenceStates, clip_states, reference_states
 from pushstep.learn.rewards import WEIGHTS, RewardConfig
 from pushstep.learn.trials import grid, run_trials
 from pushstep.learn.widen import FIRST_LAYER, widen_adam_state, widen_network_state
@@ -92,9 +93,12 @@ class TrainConfig:
     """The training environment (half the episodes start from reference-clip states; PD targets low-passed; the
     start heading observed; r_heading half wide, RewardConfig.heading_wide_share)."""
     ppo: PPOConfig = field(default_factory=lambda: PPOConfig(
-        epochs=5, minibatch_size=1024, actor_lr=1e-4, critic_lr=3e-4, actor_lr_min=1e-6, gamma=0.97))
+        epochs=5, minibatch_size=1024, actor_lr=1e-4, critic_lr=3e-4, actor_lr_min=1e-6, gamma=0.97,
+        symmetry_weight=1.0))
     """PPO hyper-parameters (gamma 0.97: a fall shows ~1 s after the push; 0.95 looks ~0.7 s ahead). The actor
-    lr is KL-adapted from 1e-4 (it settles at 3-8e-6)."""
+    lr is KL-adapted from 1e-4 (it settles at 3-8e-6). The symmetry loss (PPOConfig.symmetry_weight) asks for
+    the mirror-image response to a mirrored push: the task is left-right symmetric, the policy was not (mean
+    action differences to its own mirror image as large as the actions, 2.5x the exploration std)."""
     actor: ActorConfig = field(default_factory=lambda: ActorConfig(hidden=(256, 256), init_std=0.08, min_std=0.02,
                                                                    max_std=0.3, bf16_input_layer=True))
     """Policy network (exploration std 0.08: at 0.03 the KL-adapted lr sat at 3-5e-6 and learning crawled; the
@@ -143,7 +147,7 @@ def config_from_dict(values: dict[str, Any]) -> TrainConfig:
 ADDED_LATER: dict[tuple[str, ...], Any] = {
     ("env", "action_smoothing"): 0.0, ("disc", "instance_noise"): 0.0, ("env", "observe_heading"): False,
     ("actor", "bf16_input_layer"): False, ("critic", "bf16_input_layer"): False,
-    ("env", "rewards", "heading_wide_share"): 0.0}
+    ("env", "rewards", "heading_wide_share"): 0.0, ("ppo", "symmetry_weight"): 0.0}
 """Keys (paths of section names, then the key) newer than some saved runs, with the value that reproduces a
 run saved before the key existed (today's defaults differ)."""
 
@@ -269,7 +273,8 @@ class Trainer:
         self.critic = MultiCritic(self.env.obs_dim, len(COLUMNS), cfg.critic)
         self.disc = Discriminator(self.real.shape[-1], DISC_FRAMES, cfg.disc)
         self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=cfg.disc_lr)
-        self.ppo = PPOUpdater(self.actor, self.critic, cfg.reward_weights, cfg.ppo)
+        self.ppo = PPOUpdater(self.actor, self.critic, cfg.reward_weights, cfg.ppo,
+                              obs_mirror=observation_mirror(OBS_FRAMES, cfg.env.observe_heading))
         self.obs = self.env.reset()
         self.action_gen = torch.Generator().manual_seed(cfg.seed + 1)
         self.behaviour = copy.deepcopy(self.actor)
