@@ -100,6 +100,9 @@ class PPOConfig:
     symmetry_weight: float = 0.0
     """Weight of the mirror-symmetry loss on the actor (:func:`pushstep.learn.mirror.symmetry_loss`, needs the
     updater's ``obs_mirror``); 0 = off."""
+    symmetry_samples: int = 256
+    """The symmetry loss of a minibatch is estimated on its first ``symmetry_samples`` samples (a random subset:
+    minibatches are random) to bound its cost, an extra actor pass."""
     gamma: float = 0.95
     """Discount factor used by :meth:`PPOUpdater.advantages`."""
     lam: float = 0.95
@@ -259,7 +262,8 @@ class PPOUpdater:
         actor_loss = policy_loss - cfg.entropy_coef * entropy
         symmetry = None
         if cfg.symmetry_weight > 0:
-            symmetry = symmetry_loss(self.actor, obs, self.obs_mirror, mean=dist.mean)
+            k = cfg.symmetry_samples
+            symmetry = symmetry_loss(self.actor, obs[:k], self.obs_mirror, mean=dist.mean[:k])
             actor_loss = actor_loss + cfg.symmetry_weight * symmetry
         self.actor_optimizer.zero_grad(set_to_none=True)
         actor_loss.backward()
