@@ -75,6 +75,22 @@ def test_an_agents_reset_leaves_the_other_agents_histories_one_frame_apart():
     env.close()
 
 
+def test_reading_some_agents_equals_reading_all_and_selecting():
+    from pushstep.learn.envs import read_scene
+
+    env = small_env()
+    env.reset()
+    for _ in range(3):
+        env.step(np.random.default_rng(1).normal(0, 0.1, (4, env.act_dim)))
+    sim = env.parts[0].sim
+    everyone = read_scene(sim, env._feet)
+    some = read_scene(sim, env._feet, np.array([1]))
+    assert set(some) == set(everyone)
+    for key, value in some.items():
+        np.testing.assert_array_equal(value, everyone[key][[1]], err_msg=key)
+    env.close()
+
+
 def test_env_state_round_trip_is_exact():
     env = small_env()
     env.reset()
