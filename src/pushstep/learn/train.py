@@ -93,12 +93,10 @@ class TrainConfig:
     """The training environment (half the episodes start from reference-clip states; PD targets low-passed; the
     start heading observed; r_heading half wide, RewardConfig.heading_wide_share)."""
     ppo: PPOConfig = field(default_factory=lambda: PPOConfig(
-        epochs=5, minibatch_size=1024, actor_lr=1e-4, critic_lr=3e-4, actor_lr_min=1e-6, gamma=0.97,
-        symmetry_weight=1.0))
+        epochs=5, minibatch_size=1024, actor_lr=1e-4, critic_lr=3e-4, actor_lr_min=1e-6, gamma=0.97))
     """PPO hyper-parameters (gamma 0.97: a fall shows ~1 s after the push; 0.95 looks ~0.7 s ahead). The actor
-    lr is KL-adapted from 1e-4 (it settles at 3-8e-6). The symmetry loss (PPOConfig.symmetry_weight) asks for
-    the mirror-image response to a mirrored push: the task is left-right symmetric, the policy was not (mean
-    action differences to its own mirror image as large as the actions, 2.5x the exploration std)."""
+    lr is KL-adapted from 1e-4 (it settles at 3-8e-6). The symmetry loss (PPOConfig.symmetry_weight) is off:
+    weight 1.0 from the 78.5M policy made it symmetric but no better in 7M samples (README)."""
     actor: ActorConfig = field(default_factory=lambda: ActorConfig(hidden=(256, 256), init_std=0.08, min_std=0.02,
                                                                    max_std=0.3, bf16_input_layer=True))
     """Policy network (exploration std 0.08: at 0.03 the KL-adapted lr sat at 3-5e-6 and learning crawled; the
@@ -147,7 +145,7 @@ def config_from_dict(values: dict[str, Any]) -> TrainConfig:
 ADDED_LATER: dict[tuple[str, ...], Any] = {
     ("env", "action_smoothing"): 0.0, ("disc", "instance_noise"): 0.0, ("env", "observe_heading"): False,
     ("actor", "bf16_input_layer"): False, ("critic", "bf16_input_layer"): False,
-    ("env", "rewards", "heading_wide_share"): 0.0, ("ppo", "symmetry_weight"): 0.0}
+    ("env", "rewards", "heading_wide_share"): 0.0}
 """Keys (paths of section names, then the key) newer than some saved runs, with the value that reproduces a
 run saved before the key existed (today's defaults differ)."""
 
