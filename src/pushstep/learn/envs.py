@@ -375,7 +375,7 @@ class PushRecoveryEnv:
             self.reset_agents(ids)
             fresh = self._read(ids)
             self._start_history(ids, fresh)
-            state = {k: v.copy() for k, v in state.items()}
+            state = {k: v.copy() for k, v in state.items()}  # info's measures hold the pre-reset arrays
             for k, v in fresh.items():
                 state[k][ids] = v
             obs = obs.copy()  # info["final_obs"] keeps the observation before the reset
