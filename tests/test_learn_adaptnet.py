@@ -6,9 +6,10 @@ from pushstep.learn.nets import Actor, ActorConfig
 torch.set_num_threads(1)
 
 
-def _pretrained(state_dependent_std: bool) -> Actor:
+def _pretrained(state_dependent_std: bool, bf16: bool = False) -> Actor:
     torch.manual_seed(0)
-    actor = Actor(6, 3, ActorConfig(hidden=(32, 16, 8), state_dependent_std=state_dependent_std))
+    actor = Actor(6, 3, ActorConfig(hidden=(32, 16, 8), state_dependent_std=state_dependent_std,
+                                    bf16_input_layer=bf16, bf16_hidden_layers=bf16))
     actor.obs_norm.update(torch.randn(100, 6) * 2.0 + 1.0)
     with torch.no_grad():  # a "trained" actor: mean head no longer tiny
         actor.mean_head.weight.normal_()
@@ -16,8 +17,8 @@ def _pretrained(state_dependent_std: bool) -> Actor:
 
 
 def test_identity_at_initialisation():
-    for state_dependent_std in (False, True):
-        base = _pretrained(state_dependent_std)
+    for state_dependent_std, bf16 in ((False, False), (True, False), (False, True)):
+        base = _pretrained(state_dependent_std, bf16)  # bf16: the adapter must run the base in its precision
         adapted = AdaptedActor(base, extra_dim=4)
         adapted.update_normalizers(torch.randn(50, 10) * 3.0)
         obs = torch.randn(20, 10) * 2.0

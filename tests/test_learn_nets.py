@@ -88,3 +88,20 @@ def test_bf16_input_layer_matches_float32_to_bfloat16_precision_and_trains_float
     fast.distribution(obs).mean.square().sum().backward()
     grad = fast.hidden[0].weight.grad
     assert grad is not None and grad.dtype == torch.float32 and grad.abs().sum() > 0
+
+
+def test_bf16_hidden_layers_round_only_to_bfloat16_precision_and_train_float32_weights():
+    torch.manual_seed(0)
+    obs = torch.randn(512, 40)
+    exact = Actor(40, 6, ActorConfig(hidden=(64, 32)))
+    fast = Actor(40, 6, ActorConfig(hidden=(64, 32), bf16_hidden_layers=True))
+    fast.load_state_dict(exact.state_dict())
+    h = exact.activation(exact.hidden[0](obs))
+    pre_exact, pre_fast = exact.hidden[1](h), fast.hidden_layer(1, h)
+    assert pre_fast.dtype == torch.float32
+    error = (pre_fast - pre_exact).abs().max() / pre_exact.abs().max()
+    assert 0 < error < 2 ** -7
+    torch.testing.assert_close(fast.input_layer(obs), exact.hidden[0](obs), rtol=0, atol=0)  # first layer float32
+    fast.distribution(obs).mean.square().sum().backward()
+    grad = fast.hidden[1].weight.grad
+    assert grad is not None and grad.dtype == torch.float32 and grad.abs().sum() > 0

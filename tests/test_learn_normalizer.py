@@ -15,9 +15,15 @@ def test_running_statistics_match_numpy_over_batches():
     for batch in batches:
         norm.update(torch.as_tensor(batch, dtype=torch.float32))
     everything = np.concatenate([b.astype(np.float32).astype(np.float64) for b in batches])
-    np.testing.assert_allclose(norm.mean.numpy(), everything.mean(axis=0), rtol=1e-10)
-    np.testing.assert_allclose(norm.var.numpy(), everything.var(axis=0), rtol=1e-10)
+    # each float32 batch's moments are taken in float32 (relative error ~1e-7), then merged in float64
+    np.testing.assert_allclose(norm.mean.numpy(), everything.mean(axis=0), rtol=1e-6)
+    np.testing.assert_allclose(norm.var.numpy(), everything.var(axis=0), rtol=1e-6)
     assert norm.count.item() == len(everything)
+    exact = RunningNorm(4)
+    for batch in batches:
+        exact.update(torch.as_tensor(batch.astype(np.float32).astype(np.float64)))
+    np.testing.assert_allclose(exact.mean.numpy(), everything.mean(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(exact.var.numpy(), everything.var(axis=0), rtol=1e-12)
 
 
 def test_forward_normalises_and_clamps():

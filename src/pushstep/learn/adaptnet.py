@@ -73,8 +73,8 @@ class AdaptedActor(GaussianPolicy):
         extra_normalised = self.extra_norm(obs[..., self.base_obs_dim :])
         injected = act(self.injection_input(torch.cat([obs_normalised, extra_normalised], dim=-1)))
         h = act(base.input_layer(obs_normalised) + self.injection_output(injected))
-        for layer, adapter in zip(list(base.hidden)[1:], self.internal_adapters):
-            h = act(layer(h) + adapter(h))
+        for k, adapter in enumerate(self.internal_adapters, start=1):
+            h = act(base.hidden_layer(k, h) + adapter(h))
         return h
 
     def distribution(self, obs: torch.Tensor) -> Normal:

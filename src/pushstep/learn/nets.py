@@ -55,10 +55,12 @@ def linear_bf16(layer: nn.Linear, x: torch.Tensor) -> torch.Tensor:
     return product.to(x.dtype) + layer.bias
 
 
-def run_mlp(layers: nn.ModuleList, activation: nn.Module, x: torch.Tensor, bf16_input_layer: bool = False) -> torch.Tensor:
-    """Apply ``activation(layer(x))`` for every layer in turn (the first in bfloat16 if ``bf16_input_layer``)."""
+def run_mlp(layers: nn.ModuleList, activation: nn.Module, x: torch.Tensor, bf16_input_layer: bool = False,
+            bf16_hidden_layers: bool = False) -> torch.Tensor:
+    """Apply ``activation(layer(x))`` for every layer in turn, the first in bfloat16 if ``bf16_input_layer``,
+    the others if ``bf16_hidden_layers``."""
     for k, layer in enumerate(layers):
-        x = activation(linear_bf16(layer, x) if bf16_input_layer and k == 0 else layer(x))
+        x = activation(linear_bf16(layer, x) if (bf16_input_layer if k == 0 else bf16_hidden_layers) else layer(x))
     return x
 
 
@@ -80,6 +82,15 @@ class GaussianPolicy(nn.Module):
         dist = self.distribution(obs)
         action = dist.mean if deterministic else dist.sample()
         return action, dist.log_prob(action).sum(-1)
+
+    def normalise(self, obs: torch.Tensor) -> torch.Tensor:
+        """The network's input for raw observations (here unchanged); with :meth:`distribution_normalised`
+        it lets a trainer normalise a batch once for many minibatch passes."""
+        return obs
+
+    def distribution_normalised(self, obs_normalised: torch.Tensor) -> Normal:
+        """:meth:`distribution` of inputs already passed through :meth:`normalise`."""
+        return self.distribution(obs_normalised)
 
 
 @dataclass
@@ -103,6 +114,8 @@ class ActorConfig:
     bf16_input_layer: bool = False
     """Compute the first hidden layer's matrix product in bfloat16 (:func:`linear_bf16`), everywhere the actor
     runs (training, evaluation, shipped policy)."""
+    bf16_hidden_layers: bool = False
+    """Compute the other hidden layers' matrix products in bfloat16 too (as ``bf16_input_layer``)."""
 
 
 class Actor(GaussianPolicy):
@@ -138,7 +151,14 @@ class Actor(GaussianPolicy):
 
     def features(self, obs_normalised: torch.Tensor) -> torch.Tensor:
         """Output of the last hidden layer for already-normalised observations."""
-        return run_mlp(self.hidden, self.activation, obs_normalised, self.config.bf16_input_layer)
+        return run_mlp(self.hidden, self.activation, obs_normalised, self.config.bf16_input_layer,
+                       self.config.bf16_hidden_layers)
+
+    def hidden_layer(self, k: int, x: torch.Tensor) -> torch.Tensor:
+        """Pre-activation of hidden layer ``k >= 1`` for the previous layer's output ``x``, in this actor's
+        precision."""
+        layer = self.hidden[k]
+        return linear_bf16(layer, x) if self.config.bf16_hidden_layers else layer(x)
 
     def input_layer(self, obs_normalised: torch.Tensor) -> torch.Tensor:
         """Pre-activation of the first hidden layer (what :meth:`features` computes first)."""
@@ -154,9 +174,15 @@ class Actor(GaussianPolicy):
             raw = self.log_std_param.expand(*features.shape[:-1], self.act_dim)
         return raw.clamp(self.min_log_std, self.max_log_std)
 
-    def distribution(self, obs: torch.Tensor) -> Normal:
-        features = self.features(self.obs_norm(obs))
+    def normalise(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.obs_norm(obs)
+
+    def distribution_normalised(self, obs_normalised: torch.Tensor) -> Normal:
+        features = self.features(obs_normalised)
         return Normal(self.mean_head(features), self.log_std(features).exp())
+
+    def distribution(self, obs: torch.Tensor) -> Normal:
+        return self.distribution_normalised(self.obs_norm(obs))
 
 
 @dataclass
@@ -171,6 +197,8 @@ class CriticConfig:
     """Normalised observations are clamped to +-obs_clip."""
     bf16_input_layer: bool = False
     """Compute the first hidden layer's matrix product in bfloat16 (:func:`linear_bf16`)."""
+    bf16_hidden_layers: bool = False
+    """Compute the other hidden layers' matrix products in bfloat16 too."""
 
 
 class MultiCritic(nn.Module):
@@ -196,7 +224,17 @@ class MultiCritic(nn.Module):
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """Normalised values ``(B, K)`` for raw observations ``(B, obs_dim)``."""
-        return self.value_head(run_mlp(self.hidden, self.activation, self.obs_norm(obs), self.config.bf16_input_layer))
+        return self.forward_normalised(self.obs_norm(obs))
+
+    def normalise(self, obs: torch.Tensor) -> torch.Tensor:
+        """The hidden layers' input for raw observations (see :meth:`forward_normalised`)."""
+        return self.obs_norm(obs)
+
+    def forward_normalised(self, obs_normalised: torch.Tensor) -> torch.Tensor:
+        """:meth:`forward` of observations already passed through :meth:`normalise`."""
+        cfg = self.config
+        return self.value_head(run_mlp(self.hidden, self.activation, obs_normalised, cfg.bf16_input_layer,
+                                       cfg.bf16_hidden_layers))
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         """Values ``(B, K)`` in reward units."""

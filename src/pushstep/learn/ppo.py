@@ -67,6 +67,19 @@ def combine_advantages(advantages: torch.Tensor, weights: torch.Tensor, eps: flo
     return standardised @ weights.to(advantages.dtype)
 
 
+def adam(params, lr: float) -> torch.optim.Adam:
+    """Adam with the fused kernel (one pass over all parameters: 4x faster than the per-tensor loop here)."""
+    return torch.optim.Adam(params, lr=lr, fused=True)
+
+
+def load_adam_state(optimizer: torch.optim.Optimizer, state: dict) -> None:
+    """``optimizer.load_state_dict(state)``, keeping the fused kernel: a state dict carries its optimiser's
+    implementation flags, and checkpoints older than :func:`adam` would switch it back to the slow loop."""
+    optimizer.load_state_dict(state)
+    for group in optimizer.param_groups:
+        group["fused"], group["foreach"] = True, None
+
+
 @dataclass
 class PPOConfig:
     """Hyper-parameters of :class:`PPOUpdater` (defaults follow ICCGAN where it states them)."""
@@ -159,8 +172,8 @@ class PPOUpdater:
         if self.reward_weights.shape != (critic.num_heads,):
             raise ValueError(f"need one reward weight per critic head ({critic.num_heads})")
         self.actor_params = [p for p in actor.parameters() if p.requires_grad]
-        self.actor_optimizer = torch.optim.Adam(self.actor_params, lr=self.config.actor_lr)
-        self.critic_optimizer = torch.optim.Adam(critic.parameters(), lr=self.config.critic_lr)
+        self.actor_optimizer = adam(self.actor_params, self.config.actor_lr)
+        self.critic_optimizer = adam(critic.parameters(), self.config.critic_lr)
 
     @property
     def actor_lr(self) -> float:
@@ -216,20 +229,27 @@ class PPOUpdater:
         advantages = combine_advantages(batch.advantages, self.reward_weights)
         old_logp = batch.logp.detach()
 
+        # The normalisers do not change during the update: normalise the batch once, not once per epoch.
+        with torch.no_grad():
+            actor_input = self.actor.normalise(batch.obs)
+            critic_input = self.critic.normalise(critic_obs)
+            shared_input = actor_input.shape == critic_input.shape and torch.equal(actor_input, critic_input)
         num_samples = batch.obs.shape[0]
         totals: dict[str, float] = {}
         num_minibatches = 0
         for _ in range(cfg.epochs):
             epoch_kl, epoch_minibatches = 0.0, 0
             for index in torch.randperm(num_samples).split(cfg.minibatch_size):
+                actor_minibatch = actor_input[index]
                 stats = self._minibatch_step(
-                    batch.obs[index],
+                    actor_minibatch,
                     batch.actions[index],
                     old_logp[index],
                     advantages[index],
-                    critic_obs[index],
+                    actor_minibatch if shared_input else critic_input[index],
                     target_values[index],
                     None if old_values is None else old_values[index],
+                    batch.obs[index[: cfg.symmetry_samples]] if cfg.symmetry_weight > 0 else None,
                 )
                 for key, value in stats.items():
                     totals[key] = totals.get(key, 0.0) + value
@@ -243,16 +263,19 @@ class PPOUpdater:
 
     def _minibatch_step(
         self,
-        obs: torch.Tensor,
+        actor_input: torch.Tensor,
         actions: torch.Tensor,
         old_logp: torch.Tensor,
         advantages: torch.Tensor,
-        critic_obs: torch.Tensor,
+        critic_input: torch.Tensor,
         target_values: torch.Tensor,
         old_values: torch.Tensor | None,
+        symmetry_obs: torch.Tensor | None,
     ) -> dict[str, float]:
+        """One gradient step of actor and critic on normalised inputs; ``symmetry_obs``: the raw observations
+        of the first ``symmetry_samples`` samples (for the mirror, which acts on raw features)."""
         cfg = self.config
-        dist = self.actor.distribution(obs)
+        dist = self.actor.distribution_normalised(actor_input)
         logp = dist.log_prob(actions).sum(-1)
         log_ratio = logp - old_logp
         ratio = log_ratio.exp()
@@ -262,15 +285,15 @@ class PPOUpdater:
         actor_loss = policy_loss - cfg.entropy_coef * entropy
         symmetry = None
         if cfg.symmetry_weight > 0:
-            k = cfg.symmetry_samples
-            symmetry = symmetry_loss(self.actor, obs[:k], self.obs_mirror, mean=dist.mean[:k])
+            assert symmetry_obs is not None
+            symmetry = symmetry_loss(self.actor, symmetry_obs, self.obs_mirror, mean=dist.mean[: len(symmetry_obs)])
             actor_loss = actor_loss + cfg.symmetry_weight * symmetry
         self.actor_optimizer.zero_grad(set_to_none=True)
         actor_loss.backward()
         nn.utils.clip_grad_norm_(self.actor_params, cfg.max_grad_norm)
         self.actor_optimizer.step()
 
-        predicted = self.critic(critic_obs)
+        predicted = self.critic.forward_normalised(critic_input)
         squared_error = (predicted - target_values).square()
         if cfg.clip_value_loss:
             assert old_values is not None

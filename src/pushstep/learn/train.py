@@ -32,7 +32,7 @@ from pushstep.learn.features import reference_windows, sway_clips
 from pushstep.learn.mirror import observation_mirror
 from pushstep.learn.nets import Actor, ActorConfig, CriticConfig, MultiCritic
 from pushstep.learn.observations import HEADING_FEATURES
-from pushstep.learn.ppo import PPOBatch, PPOConfig, PPOUpdater
+from pushstep.learn.ppo import PPOBatch, PPOConfig, PPOUpdater, adam, load_adam_state
 from pushstep.learn.normalizer import batch_moments
 from pushstep.learn.reference_states import ReferenceStates, clip_states, reference_states
 from pushstep.learn.rewards import WEIGHTS, RewardConfig
@@ -41,8 +41,9 @@ from pushstep.learn.widen import FIRST_LAYER, widen_adam_state, widen_network_st
 
 COLUMNS = ("imitation", "balance", "quality")
 RESUME_MAY_CHANGE = ("total_samples", "checkpoint_minutes", "probe_every_iters", "torch_threads", "disc_lr",
-                     "overlap_update", "actor.bf16_input_layer", "critic.bf16_input_layer")
-"""Config keys a resumed run may change (the budget, bookkeeping, the arithmetic precision of the wide input
+                     "overlap_update", "actor.bf16_input_layer", "critic.bf16_input_layer", "actor.bf16_hidden_layers",
+                     "critic.bf16_hidden_layers")
+"""Config keys a resumed run may change (the budget, bookkeeping, the arithmetic precision of the hidden
 layers and the discriminator's learning rate, which is the knob for a discriminator that wins too fast); any
 other change is refused. A dotted key names a field of a section."""
 
@@ -98,10 +99,13 @@ class TrainConfig:
     lr is KL-adapted from 1e-4 (it settles at 3-8e-6). The symmetry loss (PPOConfig.symmetry_weight) is off:
     weight 1.0 from the 78.5M policy made it symmetric but no better in 7M samples (README)."""
     actor: ActorConfig = field(default_factory=lambda: ActorConfig(hidden=(256, 256), init_std=0.08, min_std=0.02,
-                                                                   max_std=0.3, bf16_input_layer=True))
+                                                                   max_std=0.3, bf16_input_layer=True,
+                                                                   bf16_hidden_layers=True))
     """Policy network (exploration std 0.08: at 0.03 the KL-adapted lr sat at 3-5e-6 and learning crawled; the
-    observation layer in bfloat16: the update is 22% faster, the action means move by 0.4% of the std)."""
-    critic: CriticConfig = field(default_factory=lambda: CriticConfig(hidden=(256, 256), bf16_input_layer=True))
+    observation layer in bfloat16: the update is 22% faster, the action means move by 0.4% of the std; the
+    other hidden layer as well: 9% faster again, the means move by 0.2% of the std)."""
+    critic: CriticConfig = field(default_factory=lambda: CriticConfig(hidden=(256, 256), bf16_input_layer=True,
+                                                                      bf16_hidden_layers=True))
     """Multi-critic value network."""
     disc: DiscriminatorConfig = field(default_factory=lambda: DiscriminatorConfig(hidden=(256, 128), instance_noise=0.5))
     """Discriminator network (hinge with instance noise; DiscriminatorConfig.calibration_weight says why not
@@ -145,6 +149,7 @@ def config_from_dict(values: dict[str, Any]) -> TrainConfig:
 ADDED_LATER: dict[tuple[str, ...], Any] = {
     ("env", "action_smoothing"): 0.0, ("disc", "instance_noise"): 0.0, ("env", "observe_heading"): False,
     ("actor", "bf16_input_layer"): False, ("critic", "bf16_input_layer"): False,
+    ("actor", "bf16_hidden_layers"): False, ("critic", "bf16_hidden_layers"): False,
     ("env", "rewards", "heading_wide_share"): 0.0}
 """Keys (paths of section names, then the key) newer than some saved runs, with the value that reproduces a
 run saved before the key existed (today's defaults differ)."""
@@ -270,7 +275,7 @@ class Trainer:
         self.actor = Actor(self.env.obs_dim, self.env.act_dim, cfg.actor)
         self.critic = MultiCritic(self.env.obs_dim, len(COLUMNS), cfg.critic)
         self.disc = Discriminator(self.real.shape[-1], DISC_FRAMES, cfg.disc)
-        self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=cfg.disc_lr)
+        self.disc_opt = adam(self.disc.parameters(), cfg.disc_lr)
         self.ppo = PPOUpdater(self.actor, self.critic, cfg.reward_weights, cfg.ppo,
                               obs_mirror=observation_mirror(OBS_FRAMES, cfg.env.observe_heading))
         self.obs = self.env.reset()
@@ -314,9 +319,9 @@ class Trainer:
             self.disc.load_state_dict(state["disc"])
         except RuntimeError:
             raise ValueError(f"--init-from {source}: network shapes differ from this config's") from None
-        self.ppo.actor_optimizer.load_state_dict(state["actor_opt"])
-        self.ppo.critic_optimizer.load_state_dict(state["critic_opt"])
-        self.disc_opt.load_state_dict(state["disc_opt"])
+        load_adam_state(self.ppo.actor_optimizer, state["actor_opt"])
+        load_adam_state(self.ppo.critic_optimizer, state["critic_opt"])
+        load_adam_state(self.disc_opt, state["disc_opt"])
         for group in self.disc_opt.param_groups:
             group["lr"] = self.config.disc_lr
         self.samples, self.wall_s = state["samples"], state["wall_s"]
@@ -352,9 +357,9 @@ class Trainer:
         self.actor.load_state_dict(state["actor"])
         self.critic.load_state_dict(state["critic"])
         self.disc.load_state_dict(state["disc"])
-        self.ppo.actor_optimizer.load_state_dict(state["actor_opt"])
-        self.ppo.critic_optimizer.load_state_dict(state["critic_opt"])
-        self.disc_opt.load_state_dict(state["disc_opt"])
+        load_adam_state(self.ppo.actor_optimizer, state["actor_opt"])
+        load_adam_state(self.ppo.critic_optimizer, state["critic_opt"])
+        load_adam_state(self.disc_opt, state["disc_opt"])
         for group in self.disc_opt.param_groups:
             group["lr"] = self.config.disc_lr
         self.env.set_state(state["env"])
