@@ -25,14 +25,18 @@ def raw_physics_samples_per_s(trainer: Trainer, steps: int) -> float:
     return env.n * steps / (time.perf_counter() - start)
 
 
-def bench_train(config: TrainConfig | str | Path | None = None, iterations: int = 6, warmup: int = 1) -> dict[str, Any]:
+def bench_train(config: TrainConfig | str | Path | None = None, iterations: int = 20, warmup: int = 1) -> dict[str, Any]:
     """Run ``warmup`` + ``iterations`` training iterations of ``config`` (default: configs/pretrain.toml's
-    defaults) and time them."""
+    defaults) and time them. Raw physics is timed just before and just after (the machine is shared and its
+    speed drifts: six iterations and one short raw burst gave ratios from 0.24 to 0.44 in one hour)."""
     cfg = config if isinstance(config, TrainConfig) else load_config(config)
     if iterations < 1:
         raise ValueError("bench: iterations must be at least 1")
     trainer = Trainer(replace(cfg, probe_every_iters=10**9))
+    raw_steps = max(4 * cfg.steps_per_iter, 30)
     try:
+        raw_before = raw_physics_samples_per_s(trainer, raw_steps)
+        trainer.obs = trainer.env.reset()  # training starts from fresh episodes, as without this measurement
         for _ in range(warmup):
             trainer.iteration()
         stats = [trainer.iteration() for _ in range(iterations)]
@@ -42,7 +46,7 @@ def bench_train(config: TrainConfig | str | Path | None = None, iterations: int 
         update = float(np.mean([s["perf/update_fraction"] for s in stats]))
         trainer.drain()
         trainer.env.reset()
-        raw = raw_physics_samples_per_s(trainer, max(cfg.steps_per_iter, 30))
+        raw = 0.5 * (raw_before + raw_physics_samples_per_s(trainer, raw_steps))
     finally:
         trainer.close()
     end_to_end = samples / wall

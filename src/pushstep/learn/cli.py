@@ -76,7 +76,7 @@ def add_eval_parser(subparsers) -> argparse.ArgumentParser:
 
 def add_bench_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument("--config", default=None, help="TOML config (default: built-in defaults)")
-    parser.add_argument("--iterations", type=int, default=6)
+    parser.add_argument("--iterations", type=int, default=20)
     parser.add_argument("--json", default=None, help="results file")
     return parser
 
@@ -87,7 +87,7 @@ def bench_train(args: argparse.Namespace) -> int:
     from pushstep.io.atomic import write_json
     from pushstep.learn.bench import bench_train as run
 
-    result = run(getattr(args, "config", None), iterations=getattr(args, "iterations", 6))
+    result = run(getattr(args, "config", None), iterations=getattr(args, "iterations", 20))
     if getattr(args, "json", None):
         write_json(args.json, result)
     print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in result.items()))
