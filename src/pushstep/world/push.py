@@ -79,4 +79,8 @@ def push_forces(schedule: PushSchedule, t: float, headings: np.ndarray) -> np.nd
 def wrench_at_site(force: np.ndarray, site_pos: np.ndarray, body_com: np.ndarray) -> np.ndarray:
     """(N, 6) ``xfrc_applied`` rows (force, torque about the body CoM) equivalent to ``force`` acting
     at ``site_pos``."""
-    return np.concatenate([force, np.cross(site_pos - body_com, force)], axis=1)
+    r = site_pos - body_com
+    # the cross product written out: np.cross costs 28 us per call here, run at every physics step under the GIL
+    torque = np.stack([r[:, 1] * force[:, 2] - r[:, 2] * force[:, 1], r[:, 2] * force[:, 0] - r[:, 0] * force[:, 2],
+                       r[:, 0] * force[:, 1] - r[:, 1] * force[:, 0]], axis=1)
+    return np.concatenate([force, torque], axis=1)
