@@ -1,5 +1,6 @@
 import math
 
+import pytest
 import torch
 
 from pushstep.learn.nets import Actor, ActorConfig, CriticConfig, MultiCritic
@@ -74,34 +75,21 @@ def test_widened_networks_compute_what_the_old_ones_did():
     assert any(tuple(m.shape) == (8, 8) and torch.all(m[:, 6:] == 0) for m in moments)
 
 
-def test_bf16_input_layer_matches_float32_to_bfloat16_precision_and_trains_float32_weights():
+@pytest.mark.parametrize("layer", [0, 1])
+def test_bf16_layers_round_only_to_bfloat16_precision_and_train_float32_weights(layer):
     torch.manual_seed(0)
     obs = torch.randn(512, 40)
     exact = Actor(40, 6, ActorConfig(hidden=(64, 32)))
-    fast = Actor(40, 6, ActorConfig(hidden=(64, 32), bf16_input_layer=True))
+    fast = Actor(40, 6, ActorConfig(hidden=(64, 32), bf16_input_layer=layer == 0, bf16_hidden_layers=layer == 1))
     fast.load_state_dict(exact.state_dict())
-    pre_exact = exact.hidden[0](obs)
-    pre_fast = fast.input_layer(obs)
+    h = exact.activation(exact.hidden[0](obs))
+    pre_exact = exact.hidden[layer](obs if layer == 0 else h)
+    pre_fast = fast.input_layer(obs) if layer == 0 else fast.hidden_layer(1, h)
     assert pre_fast.dtype == torch.float32
     error = (pre_fast - pre_exact).abs().max() / pre_exact.abs().max()
     assert 0 < error < 2 ** -7  # rounded, but only to bfloat16's 8-bit mantissa
+    other = fast.hidden_layer(1, h) if layer == 0 else fast.input_layer(obs)
+    torch.testing.assert_close(other, exact.hidden[1 - layer](h if layer == 0 else obs), rtol=0, atol=0)
     fast.distribution(obs).mean.square().sum().backward()
-    grad = fast.hidden[0].weight.grad
-    assert grad is not None and grad.dtype == torch.float32 and grad.abs().sum() > 0
-
-
-def test_bf16_hidden_layers_round_only_to_bfloat16_precision_and_train_float32_weights():
-    torch.manual_seed(0)
-    obs = torch.randn(512, 40)
-    exact = Actor(40, 6, ActorConfig(hidden=(64, 32)))
-    fast = Actor(40, 6, ActorConfig(hidden=(64, 32), bf16_hidden_layers=True))
-    fast.load_state_dict(exact.state_dict())
-    h = exact.activation(exact.hidden[0](obs))
-    pre_exact, pre_fast = exact.hidden[1](h), fast.hidden_layer(1, h)
-    assert pre_fast.dtype == torch.float32
-    error = (pre_fast - pre_exact).abs().max() / pre_exact.abs().max()
-    assert 0 < error < 2 ** -7
-    torch.testing.assert_close(fast.input_layer(obs), exact.hidden[0](obs), rtol=0, atol=0)  # first layer float32
-    fast.distribution(obs).mean.square().sum().backward()
-    grad = fast.hidden[1].weight.grad
+    grad = fast.hidden[layer].weight.grad
     assert grad is not None and grad.dtype == torch.float32 and grad.abs().sum() > 0
