@@ -54,7 +54,7 @@ class TrainConfig:
 
     seed: int = 0
     """Seeds torch, numpy and the environment."""
-    total_samples: int = 120_000_000
+    total_samples: int = 200_000_000
     """Sample budget: training stops after this many environment steps."""
     steps_per_iter: int = 64
     """Control steps per environment per iteration (samples per iteration = steps_per_iter * n_envs)."""
