@@ -229,7 +229,7 @@ class PPOUpdater:
         advantages = combine_advantages(batch.advantages, self.reward_weights)
         old_logp = batch.logp.detach()
 
-        # The normalisers do not change during the update: normalise the batch once, not once per epoch.
+        # The normalisers do not change during the update: normalise the batch once, not for every minibatch.
         with torch.no_grad():
             actor_input = self.actor.normalise(batch.obs)
             critic_input = self.critic.normalise(critic_obs)
