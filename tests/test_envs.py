@@ -196,3 +196,19 @@ def test_curriculum_needs_enough_episodes_and_moves_both_ways():
     env.update_curriculum()
     assert env.force_max == 40.0  # never below the start
     env.close()
+
+
+def test_heading_limit_ends_a_turned_episode_as_a_fall_but_info_keeps_the_physical_fall():
+    env = PushRecoveryEnv(EnvConfig(n_envs=4, n_scenes=2, no_push_probability=1.0, joint_noise_rad=0.0,
+                                    heading_limit_deg=20.0), seed=3)
+    env.reset()
+    env.step(np.zeros((4, env.act_dim)))
+    env.heading0[:2] -= np.deg2rad(30.0)  # agents 0 and 1 now stand turned 30 degrees from their start heading
+    env.heading0[2] -= np.deg2rad(10.0)
+    _, _, term, trunc, info = env.step(np.zeros((4, env.act_dim)))
+    assert term.tolist() == [True, True, False, False] and not trunc.any()
+    assert info["turned"].tolist() == [True, True, False, False] and not info["fallen"].any()
+    assert env.episode_step.tolist() == [0, 0, 2, 2]  # the turned ones started new episodes
+    env.close()
+    with pytest.raises(ValueError, match="heading_limit_deg"):
+        EnvConfig(heading_limit_deg=180.0)

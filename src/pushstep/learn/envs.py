@@ -94,6 +94,11 @@ class EnvConfig:
     """Append :func:`~pushstep.learn.observations.heading_features` (the start heading in the current heading
     frame) to the observation. Without it r_heading is unobservable: the link features do not change when the
     whole body turns, so a policy turned by a push cannot know it should turn back."""
+    heading_limit_deg: float = 0.0
+    """End the episode, as a fall does (terminated, not bootstrapped), once the heading has turned more than
+    this from the start heading; 0 = no limit. A hard form of r_heading: a policy that turns to take its
+    steps forwards or backwards (easier than stepping sideways) gains survival that outweighs r_heading's
+    small per-step loss. The physical fall stays in ``info["fallen"]``; evaluation ignores the limit."""
     timestep_s: float = 1.0 / 120.0
     """Physics step."""
     control_hz: float = 30.0
@@ -114,6 +119,8 @@ class EnvConfig:
             raise ValueError("wall_probability must be in [0, 1]")
         if not 0.0 <= self.reference_start_probability <= 1.0:
             raise ValueError("reference_start_probability must be in [0, 1]")
+        if not 0.0 <= self.heading_limit_deg < 180.0:
+            raise ValueError(f"heading_limit_deg must be in [0, 180) (0 = off), got {self.heading_limit_deg!r}")
 
 
 @dataclass
@@ -339,9 +346,11 @@ class PushRecoveryEnv:
     def step(self, actions: np.ndarray):
         """Apply normalised actions (N, J); returns ``obs, rewards (N, 2), terminated, truncated, info``.
 
-        ``info``: ``disc_windows`` (N, 5, F) of the step just taken (before any reset), ``final_obs`` (N,
-        obs_dim) the observation before the reset (meaningful where truncated), and per-agent measures
-        (``com``, ``com_velocity``, ``kinetic_energy``, ``sliding_m``, ``heading_dev``, ``fallen``)."""
+        ``terminated``: the agent fell, or turned past ``heading_limit_deg``. ``info``: ``disc_windows`` (N, 5,
+        F) of the step just taken (before any reset), ``final_obs`` (N, obs_dim) the observation before the
+        reset (meaningful where truncated), and per-agent measures (``com``, ``com_velocity``,
+        ``kinetic_energy``, ``sliding_m``, ``heading_dev``, ``fallen``, ``turned``: past the heading limit
+        while still standing)."""
         targets = self.targets(np.asarray(actions, dtype=float))
         targets = low_pass(self.prev_targets, targets, self.config.action_smoothing)
         self.prev_targets = targets
@@ -362,13 +371,16 @@ class PushRecoveryEnv:
         self.prev_feet = state["foot_pos"].copy()
         self.prev_contact = state["foot_contact"].copy()
         fallen = measures["fallen"]
-        truncated = (self.episode_step >= self.max_steps) & ~fallen
+        limit = np.deg2rad(self.config.heading_limit_deg)
+        turned = (measures["heading_dev"] > limit) & ~fallen if limit > 0 else np.zeros(self.n, dtype=bool)
+        terminated = fallen | turned
+        truncated = (self.episode_step >= self.max_steps) & ~terminated
         obs = self.observe()
-        info = {"disc_windows": self.disc_windows(), "final_obs": obs, **measures,
+        info = {"disc_windows": self.disc_windows(), "final_obs": obs, **measures, "turned": turned,
                 "push_force": self.push_force.copy(), "wall": self.wall_on.copy()}
-        done = fallen | truncated
+        done = terminated | truncated
         pushed = (self.push_force > 0) & ~self.from_reference
-        self._finished["fell"] += int((fallen & pushed).sum())
+        self._finished["fell"] += int((terminated & pushed).sum())  # the curriculum counts a turn-out as failed
         self._finished["survived"] += int((truncated & pushed).sum())
         if self.auto_reset and done.any():
             ids = np.flatnonzero(done)
@@ -381,7 +393,7 @@ class PushRecoveryEnv:
             obs = obs.copy()  # info["final_obs"] keeps the observation before the reset
             obs[ids] = self.observe(ids)
         self.state = state
-        return obs, rewards, fallen, truncated, info
+        return obs, rewards, terminated, truncated, info
 
     def _rewards(self, s: dict[str, np.ndarray]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         rc = self.config.rewards

@@ -42,9 +42,10 @@ from pushstep.learn.widen import FIRST_LAYER, widen_adam_state, widen_network_st
 COLUMNS = ("imitation", "balance", "quality")
 RESUME_MAY_CHANGE = ("total_samples", "checkpoint_minutes", "probe_every_iters", "torch_threads", "disc_lr",
                      "overlap_update", "actor.bf16_input_layer", "critic.bf16_input_layer", "actor.bf16_hidden_layers",
-                     "critic.bf16_hidden_layers")
+                     "critic.bf16_hidden_layers", "env.heading_limit_deg")
 """Config keys a resumed run may change (the budget, bookkeeping, the arithmetic precision of the hidden
-layers and the discriminator's learning rate, which is the knob for a discriminator that wins too fast); any
+layers, the discriminator's learning rate, which is the knob for a discriminator that wins too fast, and the
+heading limit, which a fine-tuning run tightens in steps); any
 other change is refused. A dotted key names a field of a section."""
 
 
@@ -150,7 +151,7 @@ ADDED_LATER: dict[tuple[str, ...], Any] = {
     ("env", "action_smoothing"): 0.0, ("disc", "instance_noise"): 0.0, ("env", "observe_heading"): False,
     ("actor", "bf16_input_layer"): False, ("critic", "bf16_input_layer"): False,
     ("actor", "bf16_hidden_layers"): False, ("critic", "bf16_hidden_layers"): False,
-    ("env", "rewards", "heading_wide_share"): 0.0}
+    ("env", "rewards", "heading_wide_share"): 0.0, ("env", "heading_limit_deg"): 0.0}
 """Keys (paths of section names, then the key) newer than some saved runs, with the value that reproduces a
 run saved before the key existed (today's defaults differ)."""
 
@@ -244,7 +245,7 @@ class Rollout:
     rewards: np.ndarray
     """(T, N, 3) reward columns (imitation, balance, quality)."""
     fell: np.ndarray
-    """(T, N) the step ended in a fall."""
+    """(T, N) the step ended the episode: a fall, or a turn past EnvConfig.heading_limit_deg."""
     cut: np.ndarray
     """(T, N) the step ended in a time-out."""
     fake: np.ndarray
@@ -259,6 +260,8 @@ class Rollout:
     """Survival rate of the pushed episodes that ended during the collection."""
     force_max: float = 0.0
     """Curriculum maximum force after the collection."""
+    turned: int = 0
+    """Episodes ended by the heading limit (standing, but turned too far) during the collection."""
 
 
 class Trainer:
@@ -393,6 +396,7 @@ class Trainer:
             ro.physics_s += time.perf_counter() - p0
             ro.rewards[t, :, 1:] = r
             ro.fake[t] = info["disc_windows"]
+            ro.turned += int(info["turned"].sum())
             if ro.cut[t].any():
                 ids = np.flatnonzero(ro.cut[t])
                 ro.final.append((t, ids, info["final_obs"][ids]))
@@ -443,6 +447,7 @@ class Trainer:
         out = {f"reward/{c}": float(raw_mean[k]) for k, c in enumerate(COLUMNS)}
         out.update({"reward/total": float((raw_mean * np.asarray(cfg.reward_weights, np.float32)).sum()),
                     "episode/fall_rate_per_step": float(ro.fell.mean()),
+                    "episode/turned_out_per_step": ro.turned / ro.fell.size,
                     "episode/unstable_resets": float(self.env.unstable_resets), "curriculum/force_max_N": ro.force_max,
                     "curriculum/survival": ro.survival, "perf/samples_per_s": steps * n / elapsed,
                     "perf/physics_fraction": ro.physics_s / elapsed, "perf/update_fraction": update_s / elapsed,

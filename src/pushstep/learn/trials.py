@@ -60,7 +60,8 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
     n = len(forces)
     base = env_config or EnvConfig()
     scenes = 2 if n % 2 == 0 and n >= 2 else 1
-    cfg = replace(base, n_envs=n, n_scenes=scenes, episode_s=seconds + 1.0, reference_start_probability=0.0)
+    cfg = replace(base, n_envs=n, n_scenes=scenes, episode_s=seconds + 1.0, reference_start_probability=0.0,
+                  heading_limit_deg=0.0)
     env = PushRecoveryEnv(cfg, seed=seed, auto_reset=False)
     pushes = {"angle": np.asarray(angles, float), "force": np.asarray(forces, float),
               "duration": np.asarray(durations, float), "onset": np.full(n, onset_s), "wall": np.full(n, wall)}
@@ -78,7 +79,8 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
         for t in range(steps):
             actions = np.asarray(policy(obs), dtype=float)
             actions[~alive] = 0.0  # a fallen agent holds the neutral stance instead of flailing
-            obs, _, fallen, _, info = env.step(actions)
+            obs, _, _, _, info = env.step(actions)
+            fallen = info["fallen"]
             fall_step[alive & fallen] = t
             if retire_fallen and (alive & fallen).any():
                 env.retire(np.flatnonzero(alive & fallen))
