@@ -2,6 +2,7 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -35,6 +36,10 @@ def test_evaluate_keys_and_ranges(policy):
     assert (result["heading_dev_deg_recovered"] is not None) == recovered
     assert (result["foot_sliding_cm_recovered"] is not None) == recovered
     assert result["heading_dev_deg_recovered_by_force"]["400"] is None  # nobody recovered from 400 N
+    by_angle = result["heading_dev_deg_by_angle"]
+    assert set(by_angle) == set(result["success_by_angle"]) == {"0", "180"}
+    assert np.isclose(np.mean(list(by_angle.values())), result["heading_dev_deg"])  # 2 trials per angle
+    assert np.isclose(np.mean(list(result["success_by_angle"].values())), result["success_rate"])
     json.dumps(result)
 
 
