@@ -45,8 +45,8 @@ RESUME_MAY_CHANGE = ("total_samples", "checkpoint_minutes", "probe_every_iters",
                      "critic.bf16_hidden_layers", "env.heading_limit_deg")
 """Config keys a resumed run may change (the budget, bookkeeping, the arithmetic precision of the hidden
 layers, the discriminator's learning rate, which is the knob for a discriminator that wins too fast, and the
-heading limit, which a fine-tuning run tightens in steps); any
-other change is refused. A dotted key names a field of a section."""
+heading limit, which a fine-tuning run tightens in steps); any other change is refused. A dotted key names a
+field of a section."""
 
 
 @dataclass(frozen=True)
