@@ -1,8 +1,8 @@
 """Stage-1 pretraining (paper section 3.2): ICCGAN discriminator + multi-critic PPO on the push env.
 
 Reward columns (critic heads): imitation (r_imit + 1) / 2, balance, quality; Eq. 1's weights combine
-their standardised advantages. One process: physics runs in the env's scene threads while torch waits,
-then torch runs with ``torch_threads`` while the physics threads sleep, so the two never fight for cores.
+their standardised advantages. One process: the env's scenes step on their own threads; with
+``overlap_update`` the next batch is collected in a background thread while torch updates on this one.
 
 Run: ``python -m pushstep.learn.train --config configs/pretrain.toml --out runs/pretrain [--resume]``.
 """
@@ -25,6 +25,7 @@ import numpy as np
 import torch
 
 from pushstep.body.skeleton import HUMANOID_XML
+from pushstep.learn.allocator import retain_freed_memory
 from pushstep.learn.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint, set_rng_states
 from pushstep.learn.discriminator import Discriminator, DiscriminatorConfig
 from pushstep.learn.envs import DISC_FRAMES, OBS_FRAMES, EnvConfig, PushRecoveryEnv
@@ -271,6 +272,7 @@ class Trainer:
         self.config = cfg = config
         torch.set_num_threads(cfg.torch_threads)
         torch.set_flush_denormal(True)
+        retain_freed_memory()
         torch.manual_seed(cfg.seed)
         np.random.seed(cfg.seed)
         self.real, starts, self.reference_source = load_reference(cfg)
