@@ -2,8 +2,10 @@
 
 glibc serves blocks above its mmap threshold (128 KiB at first) with fresh mappings and hands freed heap tops
 back to the kernel past its trim threshold. A PPO update allocates and frees tensors of 0.1-15 MB thousands of
-times per batch: with the defaults every one of them touched fresh pages again (about 40 000 minor page faults
-per update of configs/pretrain.toml, 18% of its CPU time). Raising both thresholds keeps the memory mapped.
+times per batch, and with the defaults many of them touch fresh pages again: 1 000-40 000 minor page faults
+per update of configs/pretrain.toml. Raising both thresholds keeps the memory mapped: 0-9 000 faults. With a
+training run beside it the update took 0.73 s of CPU instead of 0.89 s; on an idle machine the difference
+was within the noise (0.60-0.76 s against 0.62-0.76 s).
 """
 from __future__ import annotations
 

@@ -61,7 +61,8 @@ class TrainConfig:
     steps_per_iter: int = 64
     """Control steps per environment per iteration (samples per iteration = steps_per_iter * n_envs)."""
     torch_threads: int = 1
-    """Torch intra-op threads (the physics threads are idle while torch runs)."""
+    """Torch intra-op threads of the update (with ``overlap_update`` the collector's scene threads run at the
+    same time: on 2 cores more than 1 thread only adds contention)."""
     checkpoint_minutes: float = 5.0
     """Wall-clock interval between checkpoints (one is also written at the end)."""
     probe_every_iters: int = 25
