@@ -33,7 +33,12 @@ def test_shipped_dataset_is_physically_plausible(report):
     assert max(r["max_stance_foot_sliding_m"] for r in shoves) <= 0.003
     assert report["joint_limit_violations"] == 0
     assert report["step_length_monotonic_per_angle"] and report["step_length_impulse_correlation"] > 0.5
-    assert report["xcom_margin_m"] > 0
+    # Every recovery lands its last step beyond the extrapolated CoM; a one-step recovery from a shove lands
+    # its only step there. The early steps of a held push may land short of it (another step follows).
+    assert report["final_xcom_margin_m"] > 0
+    shove_margins = [r["xcom_margin_m"] for r in report["per_clip"]
+                     if r["duration_s"] == 0.2 and r["xcom_margin_m"] is not None]
+    assert min(shove_margins) > 0
     assert report["min_step_onset_after_push_s"] >= 0.3 - 1e-9
     assert 1 <= report["max_recovery_steps"] <= BalanceConfig().max_recovery_steps
     # Small shoves are absorbed in place, large ones need a step.
@@ -52,6 +57,12 @@ def test_shipped_dataset_has_sustained_pushes(report):
     shoves = [r for r in report["per_clip"] if r["duration_s"] == 0.2 and r["force_N"] == 70.0]
     assert len(held) == 16 and sum(r["recovery_steps"] >= 1 for r in held) >= 12
     assert all(r["recovery_steps"] == 0 for r in shoves)
+    # Held sideways pushes of 150 N are caught with crossover steps; sagittal pushes never cross the feet.
+    strong = [r for r in sustained if r["force_N"] == 150.0]
+    assert len(strong) >= 6
+    side = [r for r in strong if r["push_angle_deg"] in (90.0, 270.0)]
+    assert side and all(r["crossover_steps"] >= 1 for r in side)
+    assert all(r["crossover_steps"] == 0 for r in report["per_clip"] if r["push_angle_deg"] in (0.0, 180.0))
 
 
 def test_check_sees_sinking_and_sliding_feet():

@@ -2,14 +2,15 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from pushstep.body.skeleton import skeleton
 from pushstep.motion.check import check_clip
-from pushstep.motion.lipm import BalanceConfig, push_profile, simulate_push
-from pushstep.motion.synth import SynthConfig, UncapturedPush, clip_name, synthesize_clip
+from pushstep.motion.lipm import CAPTURED_SPEED as CAPTURED, BalanceConfig, push_profile, simulate_push
+from pushstep.motion.synth import SynthConfig, UncapturedPush, clip_name, crossing_detour, synthesize_clip
 
 FEET = np.array([[0.058, 0.09], [0.058, -0.09]])
 CFG = BalanceConfig()
@@ -144,3 +145,53 @@ def test_generation_is_deterministic(back_clip):
     again = synthesize_clip(180.0, 150.0, False, SynthConfig(), seed=0)
     np.testing.assert_array_equal(again.qpos, back_clip.qpos)
     assert back_clip.fps == 30.0 and back_clip.meta.duration_s == 0.2
+
+
+def _soles_overlap(a, b):
+    from pushstep.motion.lipm import FOOT_HALF_LENGTH, FOOT_HALF_WIDTH
+
+    return abs(a[0] - b[0]) < 2 * FOOT_HALF_LENGTH and abs(a[1] - b[1]) < 2 * FOOT_HALF_WIDTH
+
+
+@pytest.mark.parametrize("angle", [90.0, 270.0])
+def test_a_strong_held_sideways_push_is_caught_with_a_crossover_step(angle):
+    # 150 N for 1 s from the side: side-steps alone (the trailing foot stopping beside the leading one) cannot keep
+    # up; with crossover steps the trailing foot lands past the stance foot, in front of it, and the body comes to rest.
+    tr = _run(angle, 150.0, 1.0)
+    assert tr.captured and np.linalg.norm(tr.com_vel[-1]) < CAPTURED
+    feet = tr.feet_rest.copy()
+    crossed = 0
+    for s in tr.steps:
+        stance = feet[1 - s.foot]
+        side = 1.0 if s.foot == 0 else -1.0
+        if side * (s.end[1] - stance[1]) < 0:
+            crossed += 1
+            assert s.end[0] - stance[0] >= CFG.crossover_ahead_m - 1e-9
+        assert not _soles_overlap(s.end, stance)
+        feet[s.foot] = s.end
+    assert crossed >= 1
+    without = simulate_push(angle, 150.0, 1.0, 0.5, replace(CFG, crossover=False), FEET, preferred_foot=1)
+    assert not without.captured
+
+
+def test_sagittal_pushes_never_cross_the_feet():
+    for angle, force in ((0.0, 150.0), (180.0, 110.0), (0.0, 110.0)):
+        tr = _run(angle, force, 1.0)
+        feet = tr.feet_rest.copy()
+        for s in tr.steps:
+            side = 1.0 if s.foot == 0 else -1.0
+            assert side * (s.end[1] - feet[1 - s.foot][1]) >= CFG.min_width_m - 1e-9
+            feet[s.foot] = s.end
+
+
+def test_a_crossing_swing_goes_around_the_stance_foot():
+    stance = np.array([0.0, 0.5])
+    start, end = np.array([0.05, 0.1]), np.array([0.1, 0.8])  # right foot crossing over the left one
+    detour = crossing_detour(start, end, stance, foot=1, clearance=0.2)
+    h = np.linspace(0.0, 1.0, 2001)
+    path = start + (end - start) * h[:, None] + np.outer(detour * np.sin(np.pi * h), [1.0, 0.0])
+    at_lane = np.argmin(np.abs(path[:, 1] - stance[1]))
+    assert path[at_lane, 0] - stance[0] == pytest.approx(0.2, abs=2e-3)
+    # Landing behind: the detour goes behind. A step that does not cross needs none.
+    assert crossing_detour(start, np.array([-0.1, 0.8]), stance, 1, 0.2) < 0
+    assert crossing_detour(start, np.array([0.1, 0.3]), stance, 1, 0.2) == 0.0

@@ -3,7 +3,9 @@
 Feet: penetration (soles below z = 0), sliding (a sole corner in contact moving horizontally),
 steps (a foot's lowest sole corner leaving and regaining the ground). Steps that move the foot along
 the push and ahead of the other foot are recovery steps; for each, the margin by which the landing
-sole centre lies beyond the extrapolated CoM (Hof et al. 2010) along the push is reported.
+sole centre lies beyond the extrapolated CoM (Hof et al. 2010) along the push is reported. In a recovery of
+several steps (a held push, a crossover step) the early steps may land short of the XCoM (a negative margin:
+another step is needed); the last recovery step, the one the body comes to rest on, must land beyond it.
 """
 from __future__ import annotations
 
@@ -35,13 +37,22 @@ class CheckConfig:
     """Joint angles this far beyond a limit count as violations."""
 
 
+def _start_heading(clip: Clip) -> float:
+    w, x, y, z = clip.root_quat[0]
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def _heading_left(clip: Clip) -> np.ndarray:
+    """Horizontal unit vector to the left of the start heading."""
+    h = _start_heading(clip)
+    return np.array([-math.sin(h), math.cos(h)])
+
+
 def _push_direction(clip: Clip) -> np.ndarray | None:
     angle = clip.meta.push_angle_deg
     if angle is None:
         return None
-    w, x, y, z = clip.root_quat[0]
-    heading = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    a = heading + math.radians(angle)
+    a = _start_heading(clip) + math.radians(angle)
     return np.array([math.cos(a), math.sin(a)])
 
 
@@ -97,11 +108,14 @@ def check_clip(clip: Clip, cfg: CheckConfig = CheckConfig()) -> dict:
     xcom = kin.com[:, :2] + kin.com_vel[:, :2] / omega0
     centre = sole[..., :2].mean(axis=2)  # (T, 2, 2)
     d = _push_direction(clip)
+    left_axis = _heading_left(clip)
     steps, margins = [], []
     for foot, lift, land in _steps(sole, cfg):
         disp = centre[land, foot] - centre[lift, foot]
+        # Crossed: the left sole lands right of the right sole (or the reverse), across the start heading.
+        crossed = bool((centre[land, 0] - centre[land, 1]) @ left_axis < 0)
         record = {"foot": ["left", "right"][foot], "lift_s": lift / clip.fps, "land_s": land / clip.fps,
-                  "length_m": float(np.linalg.norm(disp)), "recovery": False}
+                  "length_m": float(np.linalg.norm(disp)), "recovery": False, "crossover": crossed}
         if d is not None:
             ahead = (centre[land, foot] - centre[land, 1 - foot]) @ d
             record["recovery"] = bool(disp @ d > cfg.min_step_m and ahead > cfg.ahead_m)
@@ -124,9 +138,11 @@ def check_clip(clip: Clip, cfg: CheckConfig = CheckConfig()) -> dict:
         "joint_limit_violations": violations,
         "steps": steps,
         "recovery_steps": len(recovery),
+        "crossover_steps": sum(s["crossover"] for s in steps),
         "step_length_m": recovery[0]["length_m"] if recovery else 0.0,
         "step_onset_after_push_s": (recovery[0]["lift_s"] - onset) if recovery and onset is not None else None,
         "xcom_margin_m": min(margins) if margins else None,
+        "final_xcom_margin_m": margins[-1] if margins else None,
         "any_nan": bool(not np.all(np.isfinite(kin.pos))),
         "max_com_plan_deviation_m": _plan_deviation(clip, kin.com),
     }
@@ -149,6 +165,7 @@ def check_clips(clips: list[Clip], cfg: CheckConfig = CheckConfig()) -> dict:
     """Per-clip results and the aggregate over ``clips``."""
     per = [check_clip(c, cfg) for c in clips]
     margins = [r["xcom_margin_m"] for r in per if r["xcom_margin_m"] is not None]
+    finals = [r["final_xcom_margin_m"] for r in per if r["final_xcom_margin_m"] is not None]
     onsets = [r["step_onset_after_push_s"] for r in per if r["step_onset_after_push_s"] is not None]
     pairs = [[r["impulse_Ns"], r["step_length_m"]] for r in per if r["impulse_Ns"] is not None]
     groups: dict[tuple, list] = {}
@@ -170,7 +187,9 @@ def check_clips(clips: list[Clip], cfg: CheckConfig = CheckConfig()) -> dict:
         "step_length_monotonic_per_angle": all(_monotone(g) for g in groups.values()),  # per angle, wall, duration
         "step_length_impulse_correlation": corr,
         "xcom_margin_m": min(margins) if margins else None,
+        "final_xcom_margin_m": min(finals) if finals else None,
         "clips_with_recovery_steps": sum(r["recovery_steps"] > 0 for r in per),
+        "clips_with_crossover_steps": sum(r["crossover_steps"] > 0 for r in per),
         "max_recovery_steps": max((r["recovery_steps"] for r in per), default=0),
         "min_step_onset_after_push_s": min(onsets) if onsets else None,
         "any_nan": any(r["any_nan"] for r in per),

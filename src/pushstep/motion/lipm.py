@@ -15,6 +15,9 @@ further along by the XCoM drift the rest of the push will cause; steps follow on
 feet, while the XCoM keeps leaving the support or the body has carried a foot out of its hip's reach
 (``follow_reach_m``: walking with the push), and the closing step waits until the push has ended.
 A plan whose pendulum is not back at rest when the clip ends is marked ``captured = False``.
+
+Strong sideways pushes: a trailing foot whose target lies across the stance foot crosses over and lands past
+it (``BalanceConfig.crossover``), so that each step of a sideways recovery gains ground.
 """
 from __future__ import annotations
 
@@ -72,8 +75,12 @@ class BalanceConfig:
     """Distance b the stepping foot's sole centre lands beyond the XCoM along the push (Hof: ~constant)."""
     xcom_offset_lateral_m: float = 0.03
     """Across the push, the sole centre lands this far beyond the XCoM when the XCoM left the foot's lane."""
-    max_step_m: float = 0.85
-    """Largest displacement of a stepping foot."""
+    max_step_m: float = 1.2
+    """Largest displacement of a stepping foot (a stride: when walking with a push, a foot passes the other;
+    synth v3's 0.85 m kept a trailing foot from passing the leading one by more than a few centimetres)."""
+    max_backward_step_m: float = 0.85
+    """Largest displacement of a foot stepping straight back (backward strides are shorter; in between, the
+    limit is interpolated by the step's backward share)."""
     max_width_m: float = 0.70
     """Largest lateral distance between the two sole centres."""
     max_reach_m: float = 0.55
@@ -86,6 +93,16 @@ class BalanceConfig:
     """Smallest lateral distance between the two sole centres (feet must not overlap)."""
     stance_width_m: float = 0.18
     """Lateral distance between the sole centres in quiet stance."""
+    crossover: bool = True
+    """A trailing foot whose target lies across the stance foot may cross over (in front; behind when the push
+    has a backward component) instead of stopping beside it: under strong sideways pushes people alternate
+    side-steps and crossover steps (Maki and McIlroy 1997), so that every step, not every other, gains ground."""
+    crossover_ahead_m: float = 0.10
+    """Fore-aft distance of a crossed sole centre from the stance sole centre."""
+    crossover_clearance_m: float = 0.02
+    """A foot crosses only to land this far past the stance sole's edge (the soles must not overlap)."""
+    max_crossover_m: float = 0.25
+    """Furthest a crossed sole centre lands beyond the stance sole centre, across it."""
     max_recovery_steps: int = 6
     """Recovery steps allowed before the closing step (a sustained push is followed with several steps)."""
     settle_xcom_m: float = 0.06
@@ -324,7 +341,16 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
         goal = along * d + across * n
         side = 1.0 if step.foot == 0 else -1.0  # left foot stays left of the right foot
         gap = side * (goal[1] - feet[stance, 1])
-        if gap < cfg.min_width_m or gap > cfg.max_width_m:
+        crossed_gap = -(2 * FOOT_HALF_WIDTH + cfg.crossover_clearance_m)
+        if cfg.crossover and side * d[1] < -0.5 and gap < crossed_gap:
+            # The trailing foot crosses the stance foot, fully past it, so that the soles need only a short
+            # fore-aft offset (the swing leg passes in front of, or behind, the stance leg).
+            goal[1] = feet[stance, 1] + side * max(gap, -cfg.max_crossover_m)
+            if d[0] < -0.2:
+                goal[0] = min(goal[0], feet[stance, 0] - cfg.crossover_ahead_m)
+            else:
+                goal[0] = max(goal[0], feet[stance, 0] + cfg.crossover_ahead_m)
+        elif gap < cfg.min_width_m or gap > cfg.max_width_m:
             goal[1] = feet[stance, 1] + side * float(np.clip(gap, cfg.min_width_m, cfg.max_width_m))
             if abs(d[0]) > 0.2:
                 goal[0] = (along - d[1] * goal[1]) / d[0]
@@ -337,8 +363,10 @@ def simulate_push(direction_deg: float, force_N: float, duration_s: float, onset
             goal = hip + gap_hip * (cfg.max_reach_m / np.linalg.norm(gap_hip))
         delta = goal - step.start
         length = float(np.linalg.norm(delta))
-        if length > cfg.max_step_m:
-            goal = step.start + delta * (cfg.max_step_m / length)
+        backward = max(-delta[0], 0.0) / max(length, 1e-9)
+        limit = cfg.max_step_m + (cfg.max_backward_step_m - cfg.max_step_m) * backward
+        if length > limit:
+            goal = step.start + delta * (limit / length)
         return goal
 
     for i in range(max_samples):

@@ -25,7 +25,7 @@ from pushstep.motion.clip import Clip, ClipMeta, load_clip, save_clip
 from pushstep.motion.ik import SOLE_CENTRE, TOE_LINE, FootTask, IKConfig, LegIK, yaw_pitch_matrix
 from pushstep.motion.lipm import BalanceConfig, BalanceTrajectory, simulate_push
 
-SYNTH_VERSION = "synth:v3"
+SYNTH_VERSION = "synth:v4"
 SHORT_PUSH_S = 0.2
 """Duration of the short pushes (clip names without a duration field are these)."""
 
@@ -81,6 +81,9 @@ class SynthConfig:
     """Hip joints below the pelvis origin (humanoid.xml)."""
     foot_tolerance_m: float = 1e-3
     """IK foot/CoM residual accepted before the pelvis is lowered and the frame solved again."""
+    crossing_clearance_m: float = 0.2
+    """A crossover swing passes this far (sole centres, fore-aft) in front of or behind the stance foot, so
+    that the swing leg goes around the stance leg."""
     jitter: float = 1.0
     """Scale of the seeded per-clip variation (0 gives identical timing for every seed)."""
     max_stance_sliding_m: float = 0.015
@@ -147,6 +150,23 @@ def upper_body(t: np.ndarray, acc: np.ndarray, vel: np.ndarray, foot_x: np.ndarr
         out[f"{side}_elbow_flex"] = rad(elbow)
     out["_wall_activation"] = act
     return out
+
+
+def crossing_detour(start: np.ndarray, end: np.ndarray, stance: np.ndarray, foot: int, clearance: float) -> float:
+    """Fore-aft detour (m, + forward) at mid-swing that takes a crossing swing foot around the stance leg.
+
+    A step crosses when the swing sole (``foot`` 0 = left) changes sides of the ``stance`` sole. Along the
+    straight path, where it passes the stance sole's lane, the swing sole must be ``clearance`` in front of it
+    (behind it when the step lands behind); the detour, scaled by sin(pi h) over the swing, adds what is
+    missing. Zero for a step that does not cross."""
+    side = 1.0 if foot == 0 else -1.0
+    before, after = side * (start[1] - stance[1]), side * (end[1] - stance[1])
+    if not (before > 0.0 > after or before < 0.0 < after):
+        return 0.0
+    h = before / (before - after)  # path fraction where the swing sole passes the stance sole's lane
+    sign = 1.0 if end[0] >= stance[0] else -1.0
+    passing = sign * (start[0] + (end[0] - start[0]) * h - stance[0])
+    return sign * max(clearance - passing, 0.0) / math.sin(math.pi * min(max(h, 0.15), 0.85))
 
 
 class _ClipBuilder:
@@ -229,7 +249,9 @@ class _ClipBuilder:
                     settle = 1.0 - _minjerk(u / 0.4)
                     length = float(np.linalg.norm(s.end - start[:2]))
                     lift = (cfg.swing_clearance_m + 0.08 * length) * 16 * u * u * (1 - u) ** 2
-                    target = np.r_[start[:2] + (s.end - start[:2]) * h, start[2] * settle + lift]
+                    around = crossing_detour(start[:2], s.end, feet_now[1 - foot], foot, cfg.crossing_clearance_m)
+                    target = np.r_[start[:2] + (s.end - start[:2]) * h + np.array([around * math.sin(math.pi * h), 0.0]),
+                                   start[2] * settle + lift]
                     # Mid-swing the foot may tilt (e.g. toes down in a backward step); it lands flat.
                     free = 16 * u * u * (1 - u) ** 2
                     tasks.append(FootTask(SOLE_CENTRE, target, yaw_pitch_matrix(0.0, pitch0 * settle),
