@@ -40,6 +40,8 @@ def test_evaluate_keys_and_ranges(policy):
     assert set(by_angle) == set(result["success_by_angle"]) == {"0", "180"}
     assert np.isclose(np.mean(list(by_angle.values())), result["heading_dev_deg"])  # 2 trials per angle
     assert np.isclose(np.mean(list(result["success_by_angle"].values())), result["success_rate"])
+    crossings = result["crossover_steps_by_force"]
+    assert set(crossings) == {"30", "400"} and all(0 <= v <= result["foot_lift_offs_by_force"][k] for k, v in crossings.items())
     json.dumps(result)
 
 

@@ -112,6 +112,8 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
         "success_by_force": {f"{x:g}": float(res.success[res.force_N == x].mean()) for x in np.unique(res.force_N)},
         "foot_lift_offs_by_force": {f"{x:g}": float(res.lift_offs[res.force_N == x].mean())
                                     for x in np.unique(res.force_N)},
+        "crossover_steps_by_force": {f"{x:g}": float(res.crossover_steps[res.force_N == x].mean())
+                                     for x in np.unique(res.force_N)},
         "unstable_resets": int(res.unstable_resets + bisection_unstable),  # > 0: some results are invalid
         # the Table-1 measures over the recovered trials only: a fall ends a trial turned and slid by the fall
         "heading_dev_deg_recovered": float(res.heading_dev_deg[res.success].mean()) if res.success.any() else None,

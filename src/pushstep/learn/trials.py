@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pushstep.learn.envs import EnvConfig, PushRecoveryEnv
+from pushstep.physics.measures import feet_crossed
 
 Policy = Callable[[np.ndarray], np.ndarray]
 
@@ -39,6 +40,8 @@ class TrialResults:
     """(N,) control step at which the agent fell, -1 where it did not."""
     lift_offs: np.ndarray
     """(N,) times a foot left the ground before the end or the fall (steps, and foot shuffles)."""
+    crossover_steps: np.ndarray
+    """(N,) foot landings (before the end or the fall) that left the feet crossed across the body's heading."""
     unstable_resets: int = 0
     """Times the solver went unstable and MuJoCo reset a scene (its trials are then invalid; should be 0)."""
 
@@ -71,6 +74,7 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
         alive = np.ones(n, dtype=bool)
         fall_step = np.full(n, -1)
         lift_offs = np.zeros(n, dtype=int)
+        crossover_steps = np.zeros(n, dtype=int)
         contact = env.state["foot_contact"].copy()
         heading = np.zeros(n)
         sliding = np.zeros(n)
@@ -86,6 +90,9 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
                 env.retire(np.flatnonzero(alive & fallen))
             now = env.state["foot_contact"]
             lift_offs += np.sum(contact & ~now, axis=1) * alive
+            landed = np.any(now & ~contact, axis=1)
+            crossed = feet_crossed(env.state["sole_centres"], env.state["heading"])
+            crossover_steps += landed & crossed & alive
             contact = now.copy()
             alive &= ~fallen
             heading = np.where(alive, info["heading_dev"], heading)
@@ -100,4 +107,4 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
         env.close()
     return TrialResults(np.asarray(angles, float), np.asarray(forces, float), np.asarray(durations, float), alive,
                         np.rad2deg(heading), 100.0 * sliding, energy, com, vel, fall_step, lift_offs,
-                        unstable)
+                        crossover_steps, unstable)

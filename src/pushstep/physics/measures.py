@@ -148,6 +148,13 @@ def foot_sliding_increment(previous: np.ndarray, current: np.ndarray, contact_be
     return np.sum(travel * (contact_before & contact_now), axis=-1)
 
 
+def feet_crossed(sole_centres: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """(N,) the left sole centre lies right of the right sole centre, across the body's heading: a crossover
+    stance. ``sole_centres`` (N, 2, 2) is (left, right) x (x, y); ``heading`` (N,) the pelvis yaw."""
+    left = np.stack([-np.sin(heading), np.cos(heading)], axis=-1)
+    return np.einsum("ni,ni->n", sole_centres[:, 0] - sole_centres[:, 1], left) < 0.0
+
+
 def extrapolated_com(com: np.ndarray, com_velocity: np.ndarray, leg_length: float = 0.93) -> np.ndarray:
     """(N, 2) Hof's extrapolated centre of mass XCoM = CoM + v / omega0, omega0 = sqrt(g / l)."""
     omega0 = np.sqrt(GRAVITY / leg_length)
