@@ -71,6 +71,7 @@ def add_eval_parser(subparsers) -> argparse.ArgumentParser:
     pre.add_argument("--json", required=True, help="results file")
     pre.add_argument("--out", default=None, help="folder for Figure 4 and the MP4")
     pre.set_defaults(func=_eval_pretrain)
+    add_eval_turning_parser(sub)
     return ev
 
 
@@ -92,3 +93,29 @@ def bench_train(args: argparse.Namespace) -> int:
         write_json(args.json, result)
     print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in result.items()))
     return 0
+
+
+def _eval_turning(args: argparse.Namespace) -> int:
+    from pushstep.io.atomic import write_json
+    from pushstep.learn.turn_probe import turning_scores
+
+    result = turning_scores(args.checkpoint, args.motions, args.yaw_rates)
+    write_json(args.json, result)
+    for row in result["rates"]:
+        print(f"yaw rate {row['yaw_rate_deg_s']:g} deg/s: r_imit {row['r_imit_mean']:.3f}, "
+              f"at -1 {row['share_at_minus_1']:.3f}, above 0 {row['share_above_0']:.3f}")
+    return 0
+
+
+def add_eval_turning_parser(eval_subparsers) -> argparse.ArgumentParser:
+    """``eval turning --checkpoint RUN/checkpoint.pt [--motions DIR] [--yaw-rates ...] --json F``."""
+    from pushstep.learn.turn_probe import DEFAULT_RATES_DEG_S
+
+    turning = eval_subparsers.add_parser("turning", help="how a run's discriminator scores the clips turned at "
+                                                        "constant yaw rates")
+    turning.add_argument("--checkpoint", required=True, help="training checkpoint.pt (holds the discriminator)")
+    turning.add_argument("--motions", default=None, help="clip folder (default: the packaged dataset)")
+    turning.add_argument("--yaw-rates", type=float, nargs="+", default=list(DEFAULT_RATES_DEG_S), help="deg/s")
+    turning.add_argument("--json", required=True, help="results file")
+    turning.set_defaults(func=_eval_turning)
+    return turning
