@@ -98,7 +98,8 @@ class BalanceConfig:
     has a backward component) instead of stopping beside it: under strong sideways pushes people alternate
     side-steps and crossover steps (Maki and McIlroy 1997), so that every step, not every other, gains ground."""
     crossover_ahead_m: float = 0.10
-    """Fore-aft distance of a crossed sole centre from the stance sole centre."""
+    """Smallest fore-aft distance of a crossed sole centre from the stance sole centre (ahead of it; behind it
+    when the push has a backward component)."""
     crossover_clearance_m: float = 0.02
     """A foot crosses only to land this far past the stance sole's edge (the soles must not overlap)."""
     max_crossover_m: float = 0.25
