@@ -20,7 +20,7 @@ def test_registers_on_a_parent_parser():
 def test_build_check_render(tmp_path, capsys):
     out = tmp_path / "ds"
     assert main(["motions", "build", "--out", str(out), "--angles", "180", "--forces", "150",
-                 "--durations", "0.2", "1.3", "--walls", "wall", "--quiet"]) == 0
+                 "--durations", "0.2", "1.3", "--walls", "wall", "--turns", "--quiet"]) == 0
     clips = sorted(out.glob("*.npz"))
     assert [p.name for p in clips] == ["push_a180_f150_wall.npz"]
     index = json.loads((out / "index.json").read_text())

@@ -8,6 +8,7 @@ wall clip's wall stays where it was when the clip was made.
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -28,7 +29,8 @@ class ReferenceStates:
     """(K, 6 + J) generalised velocities (MuJoCo convention: root linear velocity in the world frame,
     angular velocity in the root frame)."""
     heading0: np.ndarray
-    """(K,) heading (yaw, rad) of the clip's first frame: the reference of the heading-deviation reward."""
+    """(K,) the reference of the heading-deviation reward (yaw, rad): the heading of the clip's first frame, or
+    the clip's target heading where it has one (a turning clip: the heading it turns to)."""
     wall: np.ndarray
     """(K,) the clip was made with a wall ahead."""
 
@@ -43,16 +45,23 @@ def _yaw_of_quat(quat: np.ndarray) -> float:
 
 
 def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], walls: Sequence[bool],
-                     pushed_s: Sequence[tuple[float, float] | None] | None = None) -> ReferenceStates:
+                     pushed_s: Sequence[tuple[float, float] | None] | None = None,
+                     target_headings: Sequence[float | None] | None = None) -> ReferenceStates:
     """Every interior frame (first and last excluded: no central difference) of every clip, except the frames
     inside the clip's push interval ``pushed_s[i] = (start, end)`` seconds: their pose balances a force the
-    training env does not apply (a body leaning into a sustained push falls back without it)."""
+    training env does not apply (a body leaning into a sustained push falls back without it).
+
+    ``target_headings[i]`` (yaw, rad, or None) replaces the first frame's heading as the reward's reference: an
+    episode started mid-turn is then rewarded for completing the turn, not for undoing it."""
     model = load_humanoid_model()
     qs, vs, h0, ws = [], [], [], []
     pushed_s = pushed_s if pushed_s is not None else [None] * len(qpos_clips)
+    target_headings = target_headings if target_headings is not None else [None] * len(qpos_clips)
     if len(pushed_s) != len(qpos_clips):
         raise ValueError("reference states: need one push interval (or None) per clip")
-    for qpos, clip_fps, wall, interval in zip(qpos_clips, fps, walls, pushed_s):
+    if len(target_headings) != len(qpos_clips):
+        raise ValueError("reference states: need one target heading (or None) per clip")
+    for qpos, clip_fps, wall, interval, target in zip(qpos_clips, fps, walls, pushed_s, target_headings):
         qpos = np.asarray(qpos, float)
         if len(qpos) < 3:
             continue
@@ -69,7 +78,8 @@ def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], wal
             keep = (t < interval[0]) | (t > interval[1])
         qs.append(q[keep])
         vs.append(vel[keep])
-        h0.append(np.full(int(keep.sum()), _yaw_of_quat(qpos[0, 3:7])))
+        heading = _yaw_of_quat(qpos[0, 3:7]) if target is None else float(target)
+        h0.append(np.full(int(keep.sum()), heading))
         ws.append(np.full(int(keep.sum()), bool(wall)))
     if not qs:
         raise ValueError("reference states: no clip has 3 frames")
@@ -77,11 +87,15 @@ def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], wal
 
 
 def clip_states(clips: Sequence) -> ReferenceStates:
-    """Start states of :class:`pushstep.motion.clip.Clip` objects (wall flag and push interval from their
-    metadata)."""
+    """Start states of :class:`pushstep.motion.clip.Clip` objects (wall flag, push interval and target heading,
+    ``extra["target_heading_deg"]`` relative to the first frame's heading, from their metadata)."""
+    targets = []
+    for c in clips:
+        target = c.meta.extra.get("target_heading_deg")
+        targets.append(None if target is None else _yaw_of_quat(c.qpos[0, 3:7]) + math.radians(float(target)))
     return reference_states([c.qpos for c in clips], [c.fps for c in clips],
                             [c.meta.wall_distance_m is not None for c in clips],
-                            [c.meta.push_interval_s for c in clips])
+                            [c.meta.push_interval_s for c in clips], targets)
 
 
 def packaged_reference_states() -> ReferenceStates:

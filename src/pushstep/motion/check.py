@@ -37,14 +37,19 @@ class CheckConfig:
     """Joint angles this far beyond a limit count as violations."""
 
 
-def _start_heading(clip: Clip) -> float:
-    w, x, y, z = clip.root_quat[0]
+def _heading(clip: Clip, frame: int = 0) -> float:
+    """Root heading (yaw, rad) at ``frame``."""
+    w, x, y, z = clip.root_quat[frame]
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
-def _heading_left(clip: Clip) -> np.ndarray:
-    """Horizontal unit vector to the left of the start heading."""
-    h = _start_heading(clip)
+def _start_heading(clip: Clip) -> float:
+    return _heading(clip, 0)
+
+
+def _heading_left(clip: Clip, frame: int = 0) -> np.ndarray:
+    """Horizontal unit vector to the left of the root heading at ``frame``."""
+    h = _heading(clip, frame)
     return np.array([-math.sin(h), math.cos(h)])
 
 
@@ -108,12 +113,11 @@ def check_clip(clip: Clip, cfg: CheckConfig = CheckConfig()) -> dict:
     xcom = kin.com[:, :2] + kin.com_vel[:, :2] / omega0
     centre = sole[..., :2].mean(axis=2)  # (T, 2, 2)
     d = _push_direction(clip)
-    left_axis = _heading_left(clip)
     steps, margins = [], []
     for foot, lift, land in _steps(sole, cfg):
         disp = centre[land, foot] - centre[lift, foot]
-        # Crossed: the left sole lands right of the right sole (or the reverse), across the start heading.
-        crossed = bool((centre[land, 0] - centre[land, 1]) @ left_axis < 0)
+        # Crossed: the left sole lands right of the right sole (or the reverse), across the root's heading then.
+        crossed = bool((centre[land, 0] - centre[land, 1]) @ _heading_left(clip, land) < 0)
         record = {"foot": ["left", "right"][foot], "lift_s": lift / clip.fps, "land_s": land / clip.fps,
                   "length_m": float(np.linalg.norm(disp)), "recovery": False, "crossover": crossed}
         if d is not None:
@@ -139,6 +143,7 @@ def check_clip(clip: Clip, cfg: CheckConfig = CheckConfig()) -> dict:
         "steps": steps,
         "recovery_steps": len(recovery),
         "crossover_steps": sum(s["crossover"] for s in steps),
+        "turn_deg": math.degrees(math.remainder(_heading(clip, clip.n_frames - 1) - _start_heading(clip), math.tau)),
         "step_length_m": recovery[0]["length_m"] if recovery else 0.0,
         "step_onset_after_push_s": (recovery[0]["lift_s"] - onset) if recovery and onset is not None else None,
         "xcom_margin_m": min(margins) if margins else None,
@@ -190,6 +195,7 @@ def check_clips(clips: list[Clip], cfg: CheckConfig = CheckConfig()) -> dict:
         "final_xcom_margin_m": min(finals) if finals else None,
         "clips_with_recovery_steps": sum(r["recovery_steps"] > 0 for r in per),
         "clips_with_crossover_steps": sum(r["crossover_steps"] > 0 for r in per),
+        "clips_with_turns": sum(abs(r["turn_deg"]) > 5.0 for r in per),
         "max_recovery_steps": max((r["recovery_steps"] for r in per), default=0),
         "min_step_onset_after_push_s": min(onsets) if onsets else None,
         "any_nan": any(r["any_nan"] for r in per),

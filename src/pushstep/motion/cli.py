@@ -7,6 +7,7 @@ returns an exit code, and a ValueError from the API becomes ``pushstep: error: .
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Callable
@@ -42,6 +43,10 @@ def _build(args: argparse.Namespace) -> int:
         if min(args.durations) <= 0:
             raise ValueError("--durations must be positive seconds")
         cfg = replace(cfg, push_durations_s=tuple(args.durations))
+    if args.turns is not None:
+        if any(not math.isfinite(x) or x == 0.0 for x in args.turns):
+            raise ValueError("--turns must be non-zero degrees")
+        cfg = replace(cfg, turns=replace(cfg.turns, turns_deg=tuple(args.turns)))
     if args.walls != "both":
         cfg = replace(cfg, walls=(args.walls == "wall",))
     paths = build_dataset(args.out, cfg, seed=args.seed, progress=progress)
@@ -94,6 +99,8 @@ def add_motions_parser(subparsers: argparse._SubParsersAction) -> argparse.Argum
     p.add_argument("--forces", type=float, nargs="+", help="push forces, N (default 70 110 150 200)")
     p.add_argument("--durations", type=float, nargs="+", help="push durations, s (default 0.2 1.0)")
     p.add_argument("--walls", choices=("both", "wall", "open"), default="both", help="wall variants")
+    p.add_argument("--turns", type=float, nargs="*", help="stepping turns in place, degrees (+ left; default "
+                   "+-30 +-60 +-90 +-135; no values: none)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_guard(_build))
 

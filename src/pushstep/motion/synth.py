@@ -2,7 +2,7 @@
 
 Per clip: quiet stance -> push on the upper back -> ankle/hip strategy and, when the XCoM leaves the
 base of support, a recovery step beyond it (:mod:`pushstep.motion.lipm`) -> a closing step -> quiet
-stance. The legs are solved by :class:`pushstep.motion.ik.LegIK` so the stance soles stay put; the
+stance. Stepping turns in place (:mod:`pushstep.motion.turn`) join them. The legs are solved by :class:`pushstep.motion.ik.LegIK` so the stance soles stay put; the
 trunk leans with the CoM acceleration (hip strategy), the head keeps the gaze level, and the arms
 either rise forward to shoulder height (wall ahead and the push sends the body toward it) or
 counter-swing against the stepping leg and counterbalance the CoM velocity.
@@ -24,8 +24,9 @@ from pushstep.io.atomic import write_json
 from pushstep.motion.clip import Clip, ClipMeta, load_clip, save_clip
 from pushstep.motion.ik import SOLE_CENTRE, TOE_LINE, FootTask, IKConfig, LegIK, yaw_pitch_matrix
 from pushstep.motion.lipm import BalanceConfig, BalanceTrajectory, simulate_push
+from pushstep.motion.turn import TurnConfig, synthesize_turn
 
-SYNTH_VERSION = "synth:v4"
+SYNTH_VERSION = "synth:v5"
 SHORT_PUSH_S = 0.2
 """Duration of the short pushes (clip names without a duration field are these)."""
 
@@ -52,6 +53,8 @@ class SynthConfig:
     """Wall plane distance ahead of the initial CoM projection."""
     balance: BalanceConfig = field(default_factory=BalanceConfig)
     """Pendulum, CoP and step-planning parameters."""
+    turns: TurnConfig = field(default_factory=TurnConfig)
+    """Stepping turns in place that join the dataset (:mod:`pushstep.motion.turn`; ``turns_deg = ()``: none)."""
     ik: IKConfig = field(default_factory=IKConfig)
     """Leg IK weights."""
     lean_deg_per_mss: float = 3.0
@@ -360,10 +363,12 @@ def synthesize_clip(angle_deg: float, force_N: float, wall: bool, cfg: SynthConf
 def build_dataset(out_dir: str | os.PathLike, cfg: SynthConfig = SynthConfig(), seed: int = 0,
                   progress=None) -> list[Path]:
     """Write every clip of the grid that recovers and passes :func:`quality_faults` to ``out_dir``, plus
-    ``index.json`` (which also lists the uncaptured and the rejected combinations); returns the clip paths."""
+    ``index.json`` (which also lists the uncaptured and the rejected combinations), then the stepping turns of
+    ``cfg.turns``; returns the clip paths."""
     out = Path(out_dir)
     paths, index, uncaptured, rejected = [], [], [], []
     combos = list(itertools.product(cfg.walls, cfg.push_durations_s, cfg.angles_deg, cfg.forces_N))
+    total = len(combos) + len(cfg.turns.turns_deg)
     for done, (wall, duration, angle, force) in enumerate(combos, start=1):
         push = {"push_angle_deg": angle, "force_N": force, "duration_s": duration, "wall": wall}
         try:
@@ -382,7 +387,20 @@ def build_dataset(out_dir: str | os.PathLike, cfg: SynthConfig = SynthConfig(), 
                 index.append({"file": path.name, **push, "frames": clip.n_frames})
                 name = clip.name
         if progress is not None:
-            progress(done, len(combos), name)
+            progress(done, total, name)
+    for done, turn in enumerate(cfg.turns.turns_deg, start=len(combos) + 1):
+        clip = synthesize_turn(turn, cfg.turns, cfg, seed)
+        faults = quality_faults(clip, cfg)
+        if faults:
+            rejected.append({"turn_deg": turn, "faults": faults})
+            name = f"{clip.name} (rejected: {', '.join(faults)})"
+        else:
+            path = save_clip(out / f"{clip.name}.npz", clip)
+            paths.append(path)
+            index.append({"file": path.name, "turn_deg": turn, "frames": clip.n_frames})
+            name = clip.name
+        if progress is not None:
+            progress(done, total, name)
     write_json(out / "index.json", {"source": f"{SYNTH_VERSION} seed={seed}", "clips": index,
                                     "uncaptured": uncaptured, "rejected": rejected})
     return paths
@@ -401,6 +419,9 @@ def quality_faults(clip: Clip, cfg: SynthConfig = SynthConfig()) -> list[str]:
     deviation = report["max_com_plan_deviation_m"]
     if deviation is not None and deviation > cfg.max_com_plan_deviation_m:
         faults.append(f"CoM off the plan by {deviation:.3f} m")
+    cop_error = clip.meta.extra.get("max_cop_error_m")
+    if cop_error is not None and cop_error > cfg.turns.max_cop_error_m:
+        faults.append(f"CoP off the plan by {cop_error:.3f} m")
     if report["any_nan"]:
         faults.append("NaN")
     return faults
