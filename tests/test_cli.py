@@ -40,6 +40,7 @@ def test_push_pd_hold_stands_without_push_and_falls_at_200N(tmp_path):
     (["scene", "--layout", "blob"], "layout"),
     (["scene", "--layout", "line", "--agents", "0"], "agents"),
     (["scene", "--layout", "crowd", "--agents", "20", "--density", "40"], "density"),
+    (["eval", "turnback", "--offsets", "200"], "offsets"),
 ])
 def test_bad_input_is_one_line_exit_2_and_no_json(tmp_path, args, field):
     out = tmp_path / "bad.json"
@@ -66,3 +67,11 @@ def test_bench_physics_and_crowd_keys(tmp_path):
     rows = json.loads(out.read_text())["rows"]
     assert [r["agents"] for r in rows] == [4, 8]
     assert all(r["real_time_factor"] > 0 and r["us_per_agent_step"] > 0 for r in rows)
+
+
+def test_eval_turnback_on_the_shipped_policy(tmp_path):
+    out = tmp_path / "turnback.json"
+    assert main(["eval", "turnback", "--offsets", "30", "-30", "--seconds", "0.5", "--json", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["offsets_deg"] == [30.0, -30.0] and len(result["final_deg"]) == 2
+    assert {"undone_fraction", "mean_undone_fraction", "fell", "foot_lift_offs", "policy"} <= set(result)

@@ -72,7 +72,31 @@ def add_eval_parser(subparsers) -> argparse.ArgumentParser:
     pre.add_argument("--out", default=None, help="folder for Figure 4 and the MP4")
     pre.set_defaults(func=_eval_pretrain)
     add_eval_turning_parser(sub)
+    back = sub.add_parser("turnback", help="do standing agents, told they have turned, turn back to their start "
+                                           "heading?")
+    back.add_argument("--policy", default=None, help="policy.pt or checkpoint.pt (default: policies/pretrain.pt)")
+    back.add_argument("--offsets", type=float, nargs="+", default=None,
+                      help="degrees the agents stand off their start heading (default -90 -60 -30 30 60 90)")
+    back.add_argument("--seconds", type=float, default=6.0)
+    back.add_argument("--seed", type=int, default=0)
+    back.add_argument("--json", required=True, help="results file")
+    back.set_defaults(func=_eval_turnback)
     return ev
+
+
+def _eval_turnback(args: argparse.Namespace) -> int:
+    from pushstep.experiments.pretrain_eval import DEFAULT_POLICY, deterministic, load_policy
+    from pushstep.io.atomic import write_json
+    from pushstep.learn.turn_back import DEFAULT_OFFSETS_DEG, turn_back_trials
+
+    actor, env_config, _ = load_policy(args.policy or DEFAULT_POLICY)
+    result = turn_back_trials(deterministic(actor), args.offsets or DEFAULT_OFFSETS_DEG, env_config,
+                              args.seconds, args.seed)
+    result["policy"] = str(args.policy or DEFAULT_POLICY)
+    write_json(args.json, result)
+    print(" ".join(f"{o:g}->{f:.1f}" for o, f in zip(result["offsets_deg"], result["final_deg"])),
+          f"mean_undone_fraction={result['mean_undone_fraction']:.3f}", f"fell={sum(result['fell'])}")
+    return 0
 
 
 def add_bench_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
