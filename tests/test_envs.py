@@ -212,3 +212,26 @@ def test_heading_limit_ends_a_turned_episode_as_a_fall_but_info_keeps_the_physic
     env.close()
     with pytest.raises(ValueError, match="heading_limit_deg"):
         EnvConfig(heading_limit_deg=180.0)
+
+
+def test_heading_offset_starts_agents_turned_away_from_their_start_heading_in_training_only():
+    cfg = EnvConfig(n_envs=8, n_scenes=2, no_push_probability=1.0, joint_noise_rad=0.0, observe_heading=True,
+                    heading_offset_probability=1.0, heading_offset_deg=60.0)
+    env = PushRecoveryEnv(cfg, seed=5)
+    try:
+        obs = env.reset()
+        turn = np.angle(np.exp(1j * (env.state["heading"] - env.heading0)))
+        assert np.all(np.abs(turn) <= np.radians(60.0) + 1e-9) and np.abs(turn).min() > 0.0
+        assert np.ptp(turn) > np.radians(30.0)   # spread over the range, both ways
+        np.testing.assert_allclose(obs[:, -2:], heading_features(env.state["heading"], env.heading0), atol=1e-6)
+        _, _, _, _, info = env.step(np.zeros((8, env.act_dim)))
+        np.testing.assert_allclose(info["heading_dev"], np.abs(turn), atol=0.01)  # r_heading's turn is the offset
+        # given pushes (evaluation, trials) never move the start heading
+        none = {"angle": np.zeros(8), "force": np.zeros(8), "duration": np.zeros(8), "onset": np.ones(8),
+                "wall": np.zeros(8, bool)}
+        env.reset(none)
+        np.testing.assert_allclose(env.heading0, env.state["heading"], atol=1e-12)
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="heading_offset_probability"):
+        EnvConfig(heading_offset_probability=1.5)

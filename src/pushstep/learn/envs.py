@@ -69,6 +69,13 @@ class EnvConfig:
     """Chance that a sampled episode starts from a random frame of a random reference clip (pose and
     velocity, wall as in the clip) instead of the neutral stance; needs ``reference`` states. Such episodes
     still get a sampled push but do not count for the curriculum."""
+    heading_offset_probability: float = 0.0
+    """Chance that an episode from the neutral stance (not a reference start) begins with its start heading,
+    the reference of r_heading (observed with ``observe_heading``), moved by an angle uniform in
+    +-``heading_offset_deg``: the agent starts turned away from it and is rewarded for turning back, the
+    second half of a recovery in which a push has turned it. Only sampled episodes; evaluation never moves it."""
+    heading_offset_deg: float = 90.0
+    """Largest start-heading offset (degrees) of ``heading_offset_probability``."""
     curriculum_start_N: float = 40.0
     """Initial maximum push force. While the curriculum runs, forces are uniform in [lo, F_max] with lo
     rising from 0 to push_force_N[0] with the curriculum's progress (DESIGN 6b: including 0 N is essential)."""
@@ -119,6 +126,10 @@ class EnvConfig:
             raise ValueError("wall_probability must be in [0, 1]")
         if not 0.0 <= self.reference_start_probability <= 1.0:
             raise ValueError("reference_start_probability must be in [0, 1]")
+        if not 0.0 <= self.heading_offset_probability <= 1.0:
+            raise ValueError("heading_offset_probability must be in [0, 1]")
+        if not 0.0 <= self.heading_offset_deg < 180.0:
+            raise ValueError(f"heading_offset_deg must be in [0, 180), got {self.heading_offset_deg!r}")
         if not 0.0 <= self.heading_limit_deg < 180.0:
             raise ValueError(f"heading_limit_deg must be in [0, 180) (0 = off), got {self.heading_limit_deg!r}")
 
@@ -191,6 +202,7 @@ class PushRecoveryEnv:
         self.from_reference = np.zeros(self.n, dtype=bool)
         """The agent's episode started from a reference state."""
         self._start_heading = np.full(self.n, np.nan)
+        self._heading_offset = np.zeros(self.n)  # set by reset_agents, applied by _start_history
         self._finished = {"fell": 0, "survived": 0}
         h = DISC_FRAMES
         self.hist_pos = np.zeros((self.n, h, self.n_bodies, 3))
@@ -311,6 +323,11 @@ class PushRecoveryEnv:
         self._start_heading[ids] = np.nan
         if from_ref.any():
             self._start_heading[ids[from_ref]] = self.reference.heading0[ref_idx[from_ref]]
+        self._heading_offset[ids] = 0.0
+        if pushes is None and cfg.heading_offset_probability > 0:
+            moved = (self.rng.random(len(ids)) < cfg.heading_offset_probability) & ~from_ref
+            angle = np.radians(cfg.heading_offset_deg) * self.rng.uniform(-1.0, 1.0, len(ids))
+            self._heading_offset[ids[moved]] = angle[moved]
         self.wall_on[ids] = p["wall"]
         self.push_force[ids] = p["force"]
 
@@ -335,7 +352,7 @@ class PushRecoveryEnv:
         for hist, value in zip(self._histories(), self._frame(fresh)):
             hist[ids] = value[:, None]
         start = self._start_heading[ids]
-        self.heading0[ids] = np.where(np.isnan(start), fresh["heading"], start)
+        self.heading0[ids] = np.where(np.isnan(start), fresh["heading"], start) - self._heading_offset[ids]
         self.prev_feet[ids] = fresh["foot_pos"]
         self.prev_contact[ids] = fresh["foot_contact"]
 
