@@ -61,3 +61,24 @@ def test_frames_inside_the_push_are_not_start_states():
     assert not np.any((times >= 9) & (times <= 18))
     with pytest.raises(ValueError, match="push interval"):
         reference_states([q], [30.0], [False], [])
+
+
+def test_turning_clips_get_the_asked_share_of_reference_starts():
+    q, _ = _walking_clip(0.5, 0.0, frames=20)
+    turned, _ = _walking_clip(0.5, 1.0, frames=20)
+    ref = reference_states([q, turned], [30.0, 30.0], [False, False], target_headings=[None, 1.5],
+                           turning=[False, True])
+    assert ref.turning.tolist() == [False] * 18 + [True] * 18
+    np.testing.assert_allclose(ref.heading0, [0.0] * 18 + [1.5] * 18)   # the turn's reference is its target
+    for share in (1.0, 1e-9):   # (0 would draw all frames alike)
+        cfg = EnvConfig(n_envs=8, n_scenes=2, reference_start_probability=1.0, reference_turn_share=share,
+                        joint_noise_rad=0.0)
+        env = PushRecoveryEnv(cfg, seed=1, reference=ref)
+        try:
+            env.reset()
+            expected = 1.5 if share == 1.0 else 0.0
+            np.testing.assert_allclose(env.heading0, expected, atol=1e-9)
+        finally:
+            env.close()
+    with pytest.raises(ValueError, match="turning flag"):
+        reference_states([q], [30.0], [False], turning=[])

@@ -69,6 +69,9 @@ class EnvConfig:
     """Chance that a sampled episode starts from a random frame of a random reference clip (pose and
     velocity, wall as in the clip) instead of the neutral stance; needs ``reference`` states. Such episodes
     still get a sampled push but do not count for the curriculum."""
+    reference_turn_share: float = 0.0
+    """Share of the reference starts drawn from turning clips' frames (:attr:`ReferenceStates.turning`); 0 draws
+    every frame alike, so turning clips get their share of the frames."""
     heading_offset_probability: float = 0.0
     """Chance that an episode from the neutral stance (not a reference start) begins with its start heading,
     the reference of r_heading (observed with ``observe_heading``), moved by an angle uniform in
@@ -126,6 +129,8 @@ class EnvConfig:
             raise ValueError("wall_probability must be in [0, 1]")
         if not 0.0 <= self.reference_start_probability <= 1.0:
             raise ValueError("reference_start_probability must be in [0, 1]")
+        if not 0.0 <= self.reference_turn_share <= 1.0:
+            raise ValueError("reference_turn_share must be in [0, 1]")
         if not 0.0 <= self.heading_offset_probability <= 1.0:
             raise ValueError("heading_offset_probability must be in [0, 1]")
         if not 0.0 <= self.heading_offset_deg < 180.0:
@@ -281,6 +286,12 @@ class PushRecoveryEnv:
         if pushes is None and cfg.reference_start_probability > 0:
             from_ref = self.rng.random(len(ids)) < cfg.reference_start_probability
             ref_idx = self.rng.integers(len(self.reference), size=len(ids))
+            turning = self.reference.turning
+            if cfg.reference_turn_share > 0 and turning is not None and turning.any() and not turning.all():
+                turn_rows, other_rows = np.flatnonzero(turning), np.flatnonzero(~turning)
+                pick_turn = self.rng.random(len(ids)) < cfg.reference_turn_share
+                ref_idx = np.where(pick_turn, turn_rows[self.rng.integers(len(turn_rows), size=len(ids))],
+                                   other_rows[self.rng.integers(len(other_rows), size=len(ids))])
             p = {**p, "wall": np.where(from_ref, self.reference.wall[ref_idx], p["wall"])}
         for part in self.parts:
             start = part.ids.start

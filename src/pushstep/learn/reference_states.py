@@ -33,6 +33,8 @@ class ReferenceStates:
     the clip's target heading where it has one (a turning clip: the heading it turns to)."""
     wall: np.ndarray
     """(K,) the clip was made with a wall ahead."""
+    turning: np.ndarray | None = None
+    """(K,) the frame belongs to a turning clip (a stepping turn in place); None: no frame does."""
 
     def __len__(self) -> int:
         return int(self.qpos.shape[0])
@@ -46,22 +48,28 @@ def _yaw_of_quat(quat: np.ndarray) -> float:
 
 def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], walls: Sequence[bool],
                      pushed_s: Sequence[tuple[float, float] | None] | None = None,
-                     target_headings: Sequence[float | None] | None = None) -> ReferenceStates:
+                     target_headings: Sequence[float | None] | None = None,
+                     turning: Sequence[bool] | None = None) -> ReferenceStates:
     """Every interior frame (first and last excluded: no central difference) of every clip, except the frames
     inside the clip's push interval ``pushed_s[i] = (start, end)`` seconds: their pose balances a force the
     training env does not apply (a body leaning into a sustained push falls back without it).
 
     ``target_headings[i]`` (yaw, rad, or None) replaces the first frame's heading as the reward's reference: an
-    episode started mid-turn is then rewarded for completing the turn, not for undoing it."""
+    episode started mid-turn is then rewarded for completing the turn, not for undoing it. ``turning[i]`` marks
+    a turning clip (:attr:`ReferenceStates.turning`)."""
     model = load_humanoid_model()
-    qs, vs, h0, ws = [], [], [], []
+    qs, vs, h0, ws, ts = [], [], [], [], []
     pushed_s = pushed_s if pushed_s is not None else [None] * len(qpos_clips)
     target_headings = target_headings if target_headings is not None else [None] * len(qpos_clips)
     if len(pushed_s) != len(qpos_clips):
         raise ValueError("reference states: need one push interval (or None) per clip")
     if len(target_headings) != len(qpos_clips):
         raise ValueError("reference states: need one target heading (or None) per clip")
-    for qpos, clip_fps, wall, interval, target in zip(qpos_clips, fps, walls, pushed_s, target_headings):
+    turning = turning if turning is not None else [False] * len(qpos_clips)
+    if len(turning) != len(qpos_clips):
+        raise ValueError("reference states: need one turning flag per clip")
+    for qpos, clip_fps, wall, interval, target, turns in zip(qpos_clips, fps, walls, pushed_s, target_headings,
+                                                             turning):
         qpos = np.asarray(qpos, float)
         if len(qpos) < 3:
             continue
@@ -81,9 +89,11 @@ def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], wal
         heading = _yaw_of_quat(qpos[0, 3:7]) if target is None else float(target)
         h0.append(np.full(int(keep.sum()), heading))
         ws.append(np.full(int(keep.sum()), bool(wall)))
+        ts.append(np.full(int(keep.sum()), bool(turns)))
     if not qs:
         raise ValueError("reference states: no clip has 3 frames")
-    return ReferenceStates(np.concatenate(qs), np.concatenate(vs), np.concatenate(h0), np.concatenate(ws))
+    return ReferenceStates(np.concatenate(qs), np.concatenate(vs), np.concatenate(h0), np.concatenate(ws),
+                           np.concatenate(ts))
 
 
 def clip_states(clips: Sequence) -> ReferenceStates:
@@ -95,7 +105,8 @@ def clip_states(clips: Sequence) -> ReferenceStates:
         targets.append(None if target is None else _yaw_of_quat(c.qpos[0, 3:7]) + math.radians(float(target)))
     return reference_states([c.qpos for c in clips], [c.fps for c in clips],
                             [c.meta.wall_distance_m is not None for c in clips],
-                            [c.meta.push_interval_s for c in clips], targets)
+                            [c.meta.push_interval_s for c in clips], targets,
+                            [c.meta.extra.get("kind") == "turn" for c in clips])
 
 
 def packaged_reference_states() -> ReferenceStates:
