@@ -87,3 +87,30 @@ def test_vectorised_shapes(n):
     rng = np.random.default_rng(0)
     com = rng.normal(size=(n, 3))
     assert R.cop_target(com, rng.normal(size=(n, 3)), rng.normal(size=(n, 3)), np.full(n, 700.0), 72.0).shape == (n, 2)
+
+
+def test_heading_shaping_is_potential_based_and_pays_a_turn_back_when_it_happens():
+    cfg = R.RewardConfig(heading_wide_share=0.5, heading_progress_weight=10.0, discount=0.97)
+    plain = R.RewardConfig(heading_wide_share=0.5)
+    path = np.radians(np.r_[np.linspace(60.0, 0.0, 31), np.zeros(30)])  # turns back from 60 deg in 1 s, then stays
+    zeros = np.zeros(len(path) - 1)
+
+    def heading_part(c):
+        return 3 * R.r_quality(zeros, path[1:], np.zeros_like(zeros), zeros, c, previous_heading=path[:-1]) - 2
+
+    shaped, level = heading_part(cfg), heading_part(plain)
+    # the shaping is k (gamma Phi' - Phi) with Phi = r_heading: its discounted sum telescopes to the endpoints
+    gamma = 0.97 ** np.arange(len(zeros))
+    extra = np.sum(gamma * (shaped - level))
+    phi = R.r_heading(path, plain)
+    assert extra == pytest.approx(10.0 * (0.97 ** len(zeros) * phi[-1] - phi[0]), rel=1e-9)
+    # the first step of the turn back, against standing still at 60 deg: its gain is paid at once, 1 + k gamma times
+    stay = np.radians(np.full(2, 60.0))
+    one = np.zeros(1)
+    stay_shaped = 3 * R.r_quality(one, stay[1:], one, one, cfg, previous_heading=stay[:1]) - 2
+    stay_level = 3 * R.r_quality(one, stay[1:], one, one, plain) - 2
+    assert shaped[0] - stay_shaped[0] == pytest.approx((1 + 10.0 * 0.97) * (level[0] - stay_level[0]), rel=1e-9)
+    assert level[0] - stay_level[0] > 0
+    # without the previous heading, or with k = 0, r_quality is the plain one
+    np.testing.assert_allclose(R.r_quality(zeros, path[1:], np.zeros_like(zeros), zeros, cfg),
+                               R.r_quality(zeros, path[1:], np.zeros_like(zeros), zeros, plain))

@@ -430,7 +430,8 @@ class PushRecoveryEnv:
             s["com"], self.mass * s["com_vel"], s["ang_mom"], s["fz"], self.mass, rc), s["cop_valid"])
         sliding = _sliding(self.prev_feet, s["foot_pos"], s["foot_contact"], self.prev_contact)
         internal = R.internal_kinetic_energy(s["kinetic_energy"], self.mass, s["com_vel"])
-        quality = R.r_quality(sliding, s["heading"], self.heading0, internal, rc)
+        # self.state is the state this step started from (for agents reset last step: their fresh start)
+        quality = R.r_quality(sliding, s["heading"], self.heading0, internal, rc, self.state["heading"])
         fallen = (s["head_height"] < FALL_HEAD_HEIGHT_M) | s["nonfoot_ground"]
         heading_dev = np.abs(np.angle(np.exp(1j * (s["heading"] - self.heading0))))
         measures = {"com": s["com"] - np.c_[self.origin, np.zeros(self.n)], "com_velocity": s["com_vel"],

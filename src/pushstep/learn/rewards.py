@@ -46,6 +46,13 @@ class RewardConfig:
     policies that turn 45-140 deg away from a push get no signal back."""
     effort_scale_J: float = 20.0
     """r_effort = exp(-(KE - KE_com) / scale): kinetic energy beyond the whole-body translation."""
+    heading_progress_weight: float = 0.0
+    """k of the potential-based shaping of r_heading (Ng, Harada and Russell 1999) with potential k r_heading:
+    r_heading + k (discount r_heading(now) - r_heading(before)). It leaves the best policy as it is and pays a
+    turn back when it happens: at discount 0.97 (30 Hz) a turn that pays off after 1.4 s is otherwise worth a
+    quarter of its gain. 0 = off."""
+    discount: float = 0.97
+    """The discount of the shaping; it must be the learner's (``ppo.gamma``) for the shaping to be potential-based."""
 
 
 def com_target(bos_centre: np.ndarray, rest_height: float) -> np.ndarray:
@@ -78,17 +85,28 @@ def internal_kinetic_energy(kinetic_energy: np.ndarray, mass: np.ndarray | float
     return np.maximum(kinetic_energy - 0.5 * np.asarray(mass) * np.sum(com_velocity ** 2, axis=1), 0.0)
 
 
-def r_quality(sliding_m: np.ndarray, heading: np.ndarray, heading0: np.ndarray, internal_energy: np.ndarray,
-              cfg: RewardConfig = RewardConfig()) -> np.ndarray:
-    """r_quality = (r_foot + r_heading + r_effort) / 3 in [0, 1], with r_foot = exp(-sliding / s_f),
-    r_heading = (1 - w) exp(-|d| / s_h) + w (1 + cos d) / 2 for the turn d = wrap(heading - heading0) and
-    w = ``heading_wide_share``, r_effort = exp(-KE_internal / s_e)."""
-    r_foot = np.exp(-sliding_m / cfg.foot_slide_scale_m)
-    turn = wrap_angle(heading - heading0)
+def r_heading(turn: np.ndarray, cfg: RewardConfig = RewardConfig()) -> np.ndarray:
+    """(1 - w) exp(-|d| / s_h) + w (1 + cos d) / 2 in [0, 1] for the turn d (radians) from the start heading,
+    w = ``heading_wide_share``."""
+    turn = wrap_angle(turn)
     w = cfg.heading_wide_share
-    r_heading = (1.0 - w) * np.exp(-np.abs(turn) / cfg.heading_scale_rad) + w * 0.5 * (1.0 + np.cos(turn))
+    return (1.0 - w) * np.exp(-np.abs(turn) / cfg.heading_scale_rad) + w * 0.5 * (1.0 + np.cos(turn))
+
+
+def r_quality(sliding_m: np.ndarray, heading: np.ndarray, heading0: np.ndarray, internal_energy: np.ndarray,
+              cfg: RewardConfig = RewardConfig(), previous_heading: np.ndarray | None = None) -> np.ndarray:
+    """r_quality = (r_foot + r_heading + r_effort) / 3 in [0, 1], with r_foot = exp(-sliding / s_f),
+    :func:`r_heading` of the turn d = wrap(heading - heading0), r_effort = exp(-KE_internal / s_e).
+
+    With ``heading_progress_weight`` k > 0 and the ``previous_heading`` of the step's start, r_heading gains the
+    shaping k (discount r_heading(d) - r_heading(d_before)) (then r_quality may leave [0, 1])."""
+    r_foot = np.exp(-sliding_m / cfg.foot_slide_scale_m)
+    heading_term = r_heading(heading - heading0, cfg)
+    if cfg.heading_progress_weight > 0 and previous_heading is not None:
+        before = r_heading(previous_heading - heading0, cfg)
+        heading_term = heading_term + cfg.heading_progress_weight * (cfg.discount * heading_term - before)
     r_effort = np.exp(-internal_energy / cfg.effort_scale_J)
-    return (r_foot + r_heading + r_effort) / 3.0
+    return (r_foot + heading_term + r_effort) / 3.0
 
 
 def imitation_column(r_imit: np.ndarray) -> np.ndarray:

@@ -44,11 +44,12 @@ COLUMNS = ("imitation", "balance", "quality")
 RESUME_MAY_CHANGE = ("total_samples", "checkpoint_minutes", "probe_every_iters", "torch_threads", "disc_lr",
                      "overlap_update", "actor.bf16_input_layer", "critic.bf16_input_layer", "actor.bf16_hidden_layers",
                      "critic.bf16_hidden_layers", "env.heading_limit_deg", "env.heading_offset_probability",
-                     "env.heading_offset_deg", "env.reference_turn_share")
+                     "env.heading_offset_deg", "env.reference_turn_share",
+                     "env.rewards.heading_progress_weight")
 """Config keys a resumed run may change (the budget, bookkeeping, the arithmetic precision of the hidden
 layers, the discriminator's learning rate, which is the knob for a discriminator that wins too fast, and the
-heading limit, start-heading offsets and the turning clips' share of reference starts, which a fine-tuning run
-adds or tightens in steps); any other change is
+heading limit, start-heading offsets, the turning clips' share of reference starts and the heading shaping,
+which a fine-tuning run adds or tightens in steps); any other change is
 refused. A dotted key names a field of a section."""
 
 
@@ -539,13 +540,13 @@ def policy_payload(trainer: Trainer) -> dict[str, Any]:
 
 def with_resumable_keys(saved: TrainConfig, config: TrainConfig) -> TrainConfig:
     """``saved`` with every :data:`RESUME_MAY_CHANGE` key taken from ``config``."""
+    def take(mine, theirs, path: list[str]):
+        head, rest = path[0], path[1:]
+        value = getattr(theirs, head) if not rest else take(getattr(mine, head), getattr(theirs, head), rest)
+        return dataclasses.replace(mine, **{head: value})
+
     for key in RESUME_MAY_CHANGE:
-        section, _, name = key.rpartition(".")
-        if section:
-            part = dataclasses.replace(getattr(saved, section), **{name: getattr(getattr(config, section), name)})
-            saved = dataclasses.replace(saved, **{section: part})
-        else:
-            saved = dataclasses.replace(saved, **{name: getattr(config, name)})
+        saved = take(saved, config, key.split("."))
     return saved
 
 
@@ -557,6 +558,10 @@ def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = Fals
     run whose networks start this new run (ignored when resuming an existing checkpoint of this run)."""
     from torch.utils.tensorboard import SummaryWriter
     from tqdm import tqdm
+    rewards = config.env.rewards
+    if rewards.heading_progress_weight > 0 and abs(rewards.discount - config.ppo.gamma) > 1e-12:
+        raise ValueError(f"env.rewards.discount ({rewards.discount}) must equal ppo.gamma ({config.ppo.gamma}) when "
+                         "env.rewards.heading_progress_weight shapes r_heading")
 
     from pushstep.io.atomic import atomic_write, write_json
 
