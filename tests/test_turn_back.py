@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from pushstep.learn.envs import EnvConfig
-from pushstep.learn.turn_back import turn_back_trials
+from pushstep.learn.turn_back import mid_turn_trials, turn_back_trials
 
 def test_a_holding_body_stays_where_it_stands_and_sees_the_offset():
     seen = []
@@ -34,3 +34,14 @@ def _dof() -> int:
 def test_bad_input_is_refused(offsets, seconds):
     with pytest.raises(ValueError, match="offsets_deg|seconds"):
         turn_back_trials(lambda obs: np.zeros((len(obs), _dof())), offsets, EnvConfig(), seconds=seconds)
+
+
+def test_mid_turn_trials_start_from_the_turning_clips():
+    result = mid_turn_trials(lambda obs: np.zeros((len(obs), _dof())), EnvConfig(), seconds=0.2, agents=8)
+    start = np.abs(result["start_deg"])
+    # a turning clip's frame lies between its first heading and its target, 30-135 deg apart
+    assert len(start) == 8 and start.max() <= 135.0 + 1.0 and start.max() > 5.0
+    # 0.2 s of PD hold barely moves the heading: little of the turn ahead is completed
+    assert result["completed_fraction"] is None or abs(result["completed_fraction"]) < 0.2
+    with pytest.raises(ValueError, match="agents"):
+        mid_turn_trials(lambda obs: obs, EnvConfig(), agents=0)

@@ -87,15 +87,18 @@ def add_eval_parser(subparsers) -> argparse.ArgumentParser:
 def _eval_turnback(args: argparse.Namespace) -> int:
     from pushstep.experiments.pretrain_eval import DEFAULT_POLICY, deterministic, load_policy
     from pushstep.io.atomic import write_json
-    from pushstep.learn.turn_back import DEFAULT_OFFSETS_DEG, turn_back_trials
+    from pushstep.learn.turn_back import DEFAULT_OFFSETS_DEG, mid_turn_trials, turn_back_trials
 
     actor, env_config, _ = load_policy(args.policy or DEFAULT_POLICY)
-    result = turn_back_trials(deterministic(actor), args.offsets or DEFAULT_OFFSETS_DEG, env_config,
-                              args.seconds, args.seed)
+    policy = deterministic(actor)
+    result = turn_back_trials(policy, args.offsets or DEFAULT_OFFSETS_DEG, env_config, args.seconds, args.seed)
     result["policy"] = str(args.policy or DEFAULT_POLICY)
+    result["mid_turn"] = mid_turn_trials(policy, env_config, args.seconds, args.seed)
     write_json(args.json, result)
+    mid = result["mid_turn"]
     print(" ".join(f"{o:g}->{f:.1f}" for o, f in zip(result["offsets_deg"], result["final_deg"])),
-          f"mean_undone_fraction={result['mean_undone_fraction']:.3f}", f"fell={sum(result['fell'])}")
+          f"mean_undone_fraction={result['mean_undone_fraction']:.3f}", f"fell={sum(result['fell'])}",
+          f"mid_turn_completed_fraction={mid['completed_fraction']}", f"mid_turn_fell={sum(mid['fell'])}")
     return 0
 
 

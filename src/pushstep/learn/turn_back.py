@@ -5,6 +5,10 @@ rewards it only if the reference motions turn. This probe isolates the second ha
 starts in the quiet stance with its start heading (the reference of r_heading, also in its observation) moved
 by ``-offset``, so that it stands ``offset`` degrees off it, and is given ``seconds`` without a push. It
 reports how much of the offset each agent undid, whether it fell, and how often its feet left the ground.
+
+:func:`mid_turn_trials` starts agents from frames of the turning reference clips instead (reference state
+initialisation, as in training, where such an episode's start heading is the heading the clip turns to) and
+measures how much of the turn still ahead of them they complete.
 """
 from __future__ import annotations
 
@@ -15,6 +19,7 @@ from dataclasses import replace
 import numpy as np
 
 from pushstep.learn.envs import EnvConfig, PushRecoveryEnv
+from pushstep.learn.reference_states import clip_states
 from pushstep.learn.trials import Policy
 
 DEFAULT_OFFSETS_DEG = (-90.0, -60.0, -30.0, 30.0, 60.0, 90.0)
@@ -69,4 +74,44 @@ def turn_back_trials(policy: Policy, offsets_deg: Sequence[float] = DEFAULT_OFFS
         "foot_lift_offs": lift_offs.tolist(),
         "seconds": float(seconds),
         "heading_deg_every_second": track[int(cfg.control_hz) - 1::int(cfg.control_hz)].round(2).tolist(),
+    }
+
+
+def mid_turn_trials(policy: Policy, env_config: EnvConfig | None = None, seconds: float = 6.0, seed: int = 0,
+                    agents: int = 16, motions_dir=None) -> dict:
+    """``agents`` unpushed agents started from random frames of the turning clips of the dataset."""
+    from pushstep.motion.synth import load_dataset
+
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise ValueError(f"seconds must be positive, got {seconds}")
+    if agents < 1:
+        raise ValueError(f"agents must be positive, got {agents}")
+    clips = [c for c in load_dataset(motions_dir) if c.meta.extra.get("kind") == "turn"]
+    if not clips:
+        raise ValueError("mid_turn: the reference motions have no turning clips")
+    base = env_config or EnvConfig()
+    cfg = replace(base, n_envs=agents, n_scenes=2 if agents % 2 == 0 else 1, episode_s=seconds + 1.0,
+                  reference_start_probability=1.0, reference_turn_share=0.0, no_push_probability=1.0,
+                  heading_offset_probability=0.0, heading_limit_deg=0.0, joint_noise_rad=0.0, observe_heading=True)
+    env = PushRecoveryEnv(cfg, seed=seed, reference=clip_states(clips), auto_reset=False)
+    try:
+        obs = env.reset()
+        start = np.angle(np.exp(1j * (env.state["heading"] - env.heading0)))
+        alive = np.ones(agents, dtype=bool)
+        for _ in range(int(round(seconds * cfg.control_hz))):
+            actions = np.asarray(policy(obs), dtype=float)
+            actions[~alive] = 0.0
+            obs, _, _, _, info = env.step(actions)
+            alive &= ~info["fallen"]
+        final = np.angle(np.exp(1j * (env.state["heading"] - env.heading0)))
+    finally:
+        env.close()
+    ahead = np.abs(start) > np.radians(5.0)   # frames with a turn still to make
+    done = 1.0 - np.abs(final[ahead & alive]).sum() / max(np.abs(start[ahead & alive]).sum(), 1e-9)
+    return {
+        "start_deg": np.degrees(start).tolist(),
+        "final_deg": np.degrees(final).tolist(),
+        "fell": (~alive).tolist(),
+        "completed_fraction": float(done) if (ahead & alive).any() else None,
+        "seconds": float(seconds),
     }
