@@ -155,6 +155,17 @@ def upper_body(t: np.ndarray, acc: np.ndarray, vel: np.ndarray, foot_x: np.ndarr
     return out
 
 
+def upper_body_qpos(upper: dict[str, np.ndarray], frames: int) -> np.ndarray:
+    """(frames, 7 + J) neutral configurations with the joint angles of :func:`upper_body` set (within limits)."""
+    sk = skeleton()
+    qpos = np.tile(sk.neutral_qpos, (frames, 1))
+    for name, values in upper.items():
+        if not name.startswith("_"):
+            lo, hi = sk.joint_range[sk.joint_index(name)]
+            qpos[:, 7 + sk.joint_index(name)] = np.clip(values, lo + 1e-4, hi - 1e-4)
+    return qpos
+
+
 def crossing_detour(start: np.ndarray, end: np.ndarray, stance: np.ndarray, foot: int, clearance: float) -> float:
     """Fore-aft detour (m, + forward) at mid-swing that takes a crossing swing foot around the stance leg.
 
@@ -221,11 +232,7 @@ class _ClipBuilder:
               t: np.ndarray, com: np.ndarray, pelvis_z: np.ndarray) -> np.ndarray:
         cfg, sk, ik = self.cfg, self.sk, self.ik
         n = len(t)
-        qpos = np.tile(sk.neutral_qpos, (n, 1))
-        for name, values in upper.items():
-            if not name.startswith("_"):
-                lo, hi = sk.joint_range[sk.joint_index(name)]
-                qpos[:, 7 + sk.joint_index(name)] = np.clip(values, lo + 1e-4, hi - 1e-4)
+        qpos = upper_body_qpos(upper, n)
         swing_start: dict[int, tuple[np.ndarray, float]] = {}
         feet_now = traj.feet_rest.copy()
         q = sk.neutral_qpos.copy()

@@ -161,7 +161,8 @@ def turn_name(turn_deg: float) -> str:
 def synthesize_turn(turn_deg: float, cfg: TurnConfig = TurnConfig(), synth=None, seed: int = 0) -> Clip:
     """One deterministic stepping turn by ``turn_deg`` (degrees, + left); ``synth`` is the
     :class:`pushstep.motion.synth.SynthConfig` whose body, pendulum and IK settings it shares."""
-    from pushstep.motion.synth import SYNTH_VERSION, SynthConfig, _ClipBuilder, _feet_rest, _minjerk, upper_body
+    from pushstep.motion.synth import (SYNTH_VERSION, SynthConfig, _ClipBuilder, _feet_rest, _minjerk, upper_body,
+                                       upper_body_qpos)
 
     synth = SynthConfig() if synth is None else synth
     rng = np.random.default_rng([seed, 7, int(round(turn_deg * 10)) % 3600])
@@ -214,11 +215,7 @@ def synthesize_turn(turn_deg: float, cfg: TurnConfig = TurnConfig(), synth=None,
     pelvis_z = sk.neutral_qpos[2] - synth.crouch_m * np.clip(speed / 0.6, 0.0, 1.0)
 
     builder = _ClipBuilder(replace(synth, swing_clearance_m=cfg.swing_clearance_m))
-    qpos = np.tile(sk.neutral_qpos, (n, 1))
-    for name, values in upper.items():
-        if not name.startswith("_"):
-            lo, hi = sk.joint_range[sk.joint_index(name)]
-            qpos[:, 7 + sk.joint_index(name)] = np.clip(values, lo + 1e-4, hi - 1e-4)
+    qpos = upper_body_qpos(upper, n)
     leg = np.isin(np.arange(sk.dof), builder.ik.leg_joints)
     q_world = sk.neutral_qpos.copy()
     for k in range(n):
