@@ -20,6 +20,7 @@ import numpy as np
 
 from pushstep.learn.envs import EnvConfig, PushRecoveryEnv
 from pushstep.learn.reference_states import clip_states
+from pushstep.learn.rewards import wrap_angle
 from pushstep.learn.trials import Policy
 
 DEFAULT_OFFSETS_DEG = (-90.0, -60.0, -30.0, 30.0, 60.0, 90.0)
@@ -58,7 +59,7 @@ def turn_back_trials(policy: Policy, offsets_deg: Sequence[float] = DEFAULT_OFFS
             now = env.state["foot_contact"]
             lift_offs += np.sum(contact & ~now, axis=1) * alive
             contact = now.copy()
-            turn = np.angle(np.exp(1j * (env.state["heading"] - env.heading0)))
+            turn = wrap_angle(env.state["heading"] - env.heading0)
             signed = np.where(alive, turn, signed)
             track[t] = np.degrees(signed)
     finally:
@@ -96,14 +97,14 @@ def mid_turn_trials(policy: Policy, env_config: EnvConfig | None = None, seconds
     env = PushRecoveryEnv(cfg, seed=seed, reference=clip_states(clips), auto_reset=False)
     try:
         obs = env.reset()
-        start = np.angle(np.exp(1j * (env.state["heading"] - env.heading0)))
+        start = wrap_angle(env.state["heading"] - env.heading0)
         alive = np.ones(agents, dtype=bool)
         for _ in range(int(round(seconds * cfg.control_hz))):
             actions = np.asarray(policy(obs), dtype=float)
             actions[~alive] = 0.0
             obs, _, _, _, info = env.step(actions)
             alive &= ~info["fallen"]
-        final = np.angle(np.exp(1j * (env.state["heading"] - env.heading0)))
+        final = wrap_angle(env.state["heading"] - env.heading0)
     finally:
         env.close()
     ahead = np.abs(start) > np.radians(5.0)   # frames with a turn still to make
