@@ -37,6 +37,12 @@ def test_zero_action_holds_neutral_and_balance_reward_near_max():
         _, rew, term, _, _ = env.step(np.zeros((4, env.act_dim)))
     assert not term.any()
     assert (rew[:, 0] > 1.7).all() and (rew[:, 1] > 0.9).all()
+    bad = np.zeros((4, env.act_dim))
+    bad[2, 5] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        env.step(bad)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros((3, env.act_dim)))
     env.close()
 
 

@@ -93,3 +93,7 @@ def test_bf16_layers_round_only_to_bfloat16_precision_and_train_float32_weights(
     fast.distribution(obs).mean.square().sum().backward()
     grad = fast.hidden[layer].weight.grad
     assert grad is not None and grad.dtype == torch.float32 and grad.abs().sum() > 0
+    # A batch cast to bfloat16 beforehand (once for many minibatches) gives the same float32 result.
+    if layer == 0:
+        assert fast.input_dtype == torch.bfloat16 and exact.input_dtype == torch.float32
+        torch.testing.assert_close(fast.input_layer(obs.to(torch.bfloat16)), pre_fast, rtol=0, atol=0)

@@ -44,3 +44,15 @@ def test_unclipped_norm_and_state_dict_roundtrip():
     x = torch.randn(5, 3)
     torch.testing.assert_close(restored(x), norm(x))
     assert set(norm.state_dict()) == {"mean", "var", "count"}
+
+
+def test_same_as_tells_normalisers_that_map_alike():
+    batch = torch.randn(64, 3) * 2.0 + 1.0
+    first, second = RunningNorm(3), RunningNorm(3)
+    first.update(batch)
+    second.update(batch)
+    assert first.same_as(second)
+    assert torch.equal(first(batch), second(batch))
+    second.update(batch[:5])
+    assert not first.same_as(second)
+    assert not first.same_as(RunningNorm(3, clip=2.0)) and not RunningNorm(3).same_as(RunningNorm(3, clip=2.0))

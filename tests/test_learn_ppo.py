@@ -110,3 +110,39 @@ def test_symmetry_weight_makes_the_actor_mirror_symmetric():
         assert "mirror" in str(error)
     else:
         raise AssertionError("symmetry_weight without a mirror must be refused")
+
+
+def test_update_on_pre_normalised_bf16_inputs_equals_the_plain_update():
+    # The trainer normalises a batch once and hands it over; the update must then be the very same
+    # computation as when it normalises (and casts to bfloat16) by itself.
+    import copy
+
+    torch.manual_seed(3)
+    dim = 40
+    bf16 = dict(bf16_input_layer=True, bf16_hidden_layers=True)
+    actor = Actor(dim, 3, ActorConfig(hidden=(32, 32), **bf16))
+    critic = MultiCritic(dim, 2, CriticConfig(hidden=(32,), **bf16))
+    obs = 3.0 + 2.0 * torch.randn(512, dim)
+    for net in (actor, critic):
+        net.obs_norm.update(obs)
+    actions, logp = actor.act(obs)
+    adv, ret = torch.randn(512, 2), torch.randn(512, 2)
+    config = PPOConfig(epochs=2, minibatch_size=128)
+    results = []
+    for pre in (False, True):
+        a, c = copy.deepcopy(actor), copy.deepcopy(critic)
+        updater = PPOUpdater(a, c, [0.5, 0.5], config)
+        batch = PPOBatch(obs, actions, logp, adv, ret)
+        if pre:
+            assert c.obs_norm.same_as(a.obs_norm)
+            with torch.no_grad():
+                normalised = a.normalise(obs)
+            batch = PPOBatch(obs, actions, logp, adv, ret, actor_input=normalised, critic_input=normalised)
+        torch.manual_seed(7)  # same minibatch order
+        stats = updater.update(batch)
+        results.append((stats, a.state_dict(), c.state_dict()))
+    (s0, a0, c0), (s1, a1, c1) = results
+    assert s0 == s1
+    for first, second in ((a0, a1), (c0, c1)):
+        for key in first:
+            assert torch.equal(first[key], second[key]), key

@@ -82,4 +82,4 @@ class AdaptedActor(GaussianPolicy):
             raise ValueError(f"expected observations of width {self.obs_dim}, got {obs.shape[-1]}")
         h = self.features(obs)
         mean = self.base.mean_head(h) + self.mean_adapter(h)
-        return Normal(mean, self.base.log_std(h).exp())
+        return Normal(mean, self.base.log_std(h).exp(), validate_args=False)

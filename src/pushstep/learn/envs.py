@@ -379,7 +379,11 @@ class PushRecoveryEnv:
         reset (meaningful where truncated), and per-agent measures (``com``, ``com_velocity``,
         ``kinetic_energy``, ``sliding_m``, ``heading_dev``, ``fallen``, ``turned``: past the heading limit
         while still standing)."""
-        targets = self.targets(np.asarray(actions, dtype=float))
+        actions = np.asarray(actions, dtype=float)
+        if actions.shape != (self.n, self.act_dim) or not np.isfinite(actions).all():
+            raise ValueError(f"step: actions must be finite, of shape ({self.n}, {self.act_dim}); got shape "
+                             f"{actions.shape}{'' if np.isfinite(actions).all() else ' with non-finite values'}")
+        targets = self.targets(actions)
         targets = low_pass(self.prev_targets, targets, self.config.action_smoothing)
         self.prev_targets = targets
         for part in self.parts:

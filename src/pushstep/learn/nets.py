@@ -50,9 +50,10 @@ def make_output_layer(in_dim: int, out_dim: int, gain: float, bias: float = 0.0)
 def linear_bf16(layer: nn.Linear, x: torch.Tensor) -> torch.Tensor:
     """``layer(x)`` with the matrix product (forward and weight gradient) in bfloat16 and the result, bias
     and parameters in float32. On CPUs with AVX512-BF16 this halves the cost of the wide observation layer;
-    the pre-activations carry a relative error of about 2**-8."""
+    the pre-activations carry a relative error of about 2**-8. ``x`` may already be bfloat16 (a batch cast
+    once for many minibatches: the same result)."""
     product = x.to(torch.bfloat16) @ layer.weight.to(torch.bfloat16).t()
-    return product.to(x.dtype) + layer.bias
+    return product.to(layer.bias.dtype) + layer.bias
 
 
 def run_mlp(layers: nn.ModuleList, activation: nn.Module, x: torch.Tensor, bf16_input_layer: bool = False,
@@ -87,6 +88,11 @@ class GaussianPolicy(nn.Module):
         """The network's input for raw observations (here unchanged); with :meth:`distribution_normalised`
         it lets a trainer normalise a batch once for many minibatch passes."""
         return obs
+
+    @property
+    def input_dtype(self) -> torch.dtype:
+        """The dtype the first layer multiplies in: a trainer may cast a normalised batch to it once."""
+        return torch.float32
 
     def distribution_normalised(self, obs_normalised: torch.Tensor) -> Normal:
         """:meth:`distribution` of inputs already passed through :meth:`normalise`."""
@@ -177,9 +183,15 @@ class Actor(GaussianPolicy):
     def normalise(self, obs: torch.Tensor) -> torch.Tensor:
         return self.obs_norm(obs)
 
+    @property
+    def input_dtype(self) -> torch.dtype:
+        return torch.bfloat16 if self.config.bf16_input_layer else torch.float32
+
     def distribution_normalised(self, obs_normalised: torch.Tensor) -> Normal:
         features = self.features(obs_normalised)
-        return Normal(self.mean_head(features), self.log_std(features).exp())
+        # No argument validation: it costs a third of a small batch's forward pass; the env rejects
+        # non-finite actions instead.
+        return Normal(self.mean_head(features), self.log_std(features).exp(), validate_args=False)
 
     def distribution(self, obs: torch.Tensor) -> Normal:
         return self.distribution_normalised(self.obs_norm(obs))
@@ -230,8 +242,14 @@ class MultiCritic(nn.Module):
         """The hidden layers' input for raw observations (see :meth:`forward_normalised`)."""
         return self.obs_norm(obs)
 
+    @property
+    def input_dtype(self) -> torch.dtype:
+        """The dtype the first layer multiplies in (see :attr:`GaussianPolicy.input_dtype`)."""
+        return torch.bfloat16 if self.config.bf16_input_layer else torch.float32
+
     def forward_normalised(self, obs_normalised: torch.Tensor) -> torch.Tensor:
-        """:meth:`forward` of observations already passed through :meth:`normalise`."""
+        """:meth:`forward` of observations already passed through :meth:`normalise` (float32, or
+        :attr:`input_dtype`)."""
         cfg = self.config
         return self.value_head(run_mlp(self.hidden, self.activation, obs_normalised, cfg.bf16_input_layer,
                                        cfg.bf16_hidden_layers))

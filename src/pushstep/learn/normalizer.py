@@ -68,6 +68,12 @@ class RunningNorm(nn.Module):
             normalised = normalised.clamp(-self.clip, self.clip)
         return normalised
 
+    def same_as(self, other: "RunningNorm") -> bool:
+        """Whether ``other`` maps every input to the same output (equal statistics, ``eps`` and ``clip``):
+        then one normalised batch can serve both networks."""
+        return (self.shape == other.shape and self.eps == other.eps and self.clip == other.clip
+                and torch.equal(self.mean, other.mean) and torch.equal(self.var, other.var))
+
     def denormalize(self, y: torch.Tensor) -> torch.Tensor:
         """Inverse of :meth:`forward` without the clamp: ``y * std + mean`` in the dtype of ``y``."""
         return y * self.std.to(y.dtype) + self.mean.to(y.dtype)

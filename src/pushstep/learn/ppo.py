@@ -140,6 +140,11 @@ class PPOBatch:
     """``(B, K)`` critic values at collection time in reward units; needed only for value-loss clipping."""
     critic_obs: torch.Tensor | None = None
     """``(B, critic_obs_dim)`` critic observations if they differ from ``obs``."""
+    actor_input: torch.Tensor | None = None
+    """``(B, obs_dim)`` ``obs`` already passed through the actor's ``normalise`` (then it is not done again)."""
+    critic_input: torch.Tensor | None = None
+    """The critic's observations already passed through its ``normalise``; the same tensor object as
+    ``actor_input`` when both networks take the same input."""
 
 
 class PPOUpdater:
@@ -229,11 +234,19 @@ class PPOUpdater:
         advantages = combine_advantages(batch.advantages, self.reward_weights)
         old_logp = batch.logp.detach()
 
-        # The normalisers do not change during the update: normalise the batch once, not for every minibatch.
+        # The normalisers do not change during the update: normalise the batch once, not for every minibatch,
+        # and cast it once to the dtype the first layers multiply in (bfloat16 halves the minibatch gathers).
         with torch.no_grad():
-            actor_input = self.actor.normalise(batch.obs)
-            critic_input = self.critic.normalise(critic_obs)
-            shared_input = actor_input.shape == critic_input.shape and torch.equal(actor_input, critic_input)
+            actor_input = self.actor.normalise(batch.obs) if batch.actor_input is None else batch.actor_input
+            if batch.critic_input is not None:
+                critic_input = batch.critic_input
+                shared_input = critic_input is actor_input
+            else:
+                critic_input = self.critic.normalise(critic_obs)
+                shared_input = actor_input.shape == critic_input.shape and torch.equal(actor_input, critic_input)
+            actor_input = actor_input.to(self.actor.input_dtype)
+            critic_input = critic_input.to(self.critic.input_dtype)
+            shared_input = shared_input and actor_input.dtype == critic_input.dtype
         num_samples = batch.obs.shape[0]
         totals: dict[str, float] = {}
         num_minibatches = 0

@@ -431,16 +431,24 @@ class Trainer:
         rew_t = torch.from_numpy(rew)
         act_t = torch.from_numpy(ro.actions).reshape(steps * n, -1)
         with torch.no_grad():
-            values = self.critic.value(obs_t.reshape((steps + 1) * n, -1)).reshape(steps + 1, n, -1)
+            # One normalised batch for values, log-probabilities and the update (the two normalisers merge the
+            # same moments, so they normally agree).
+            actor_input = self.actor.normalise(obs_t.reshape((steps + 1) * n, -1))
+            same = self.critic.obs_norm.same_as(self.actor.obs_norm)
+            critic_input = actor_input if same else self.critic.normalise(obs_t.reshape((steps + 1) * n, -1))
+            values = self.critic.value_denorm(self.critic.forward_normalised(critic_input)).reshape(steps + 1, n, -1)
             at_timeout = torch.zeros_like(rew_t)
             for t, ids, o in ro.final:
                 at_timeout[t, torch.from_numpy(ids)] = self.critic.value(torch.from_numpy(o))
             # Old log-probabilities under the current policy and normaliser (with overlap the data is one
             # update old; PPO's clipping then bounds the step from the current policy).
-            logp = self.actor.distribution(flat_obs).log_prob(act_t).sum(-1)
+            actor_input = actor_input[: steps * n]
+            critic_input = actor_input if same else critic_input[: steps * n]
+            logp = self.actor.distribution_normalised(actor_input).log_prob(act_t).sum(-1)
         adv, ret = self.ppo.advantages(rew_t, values, torch.from_numpy(ro.fell), torch.from_numpy(ro.cut), at_timeout)
         stats = self.ppo.update(PPOBatch(obs=flat_obs, actions=act_t, logp=logp, advantages=adv.reshape(steps * n, -1),
-                                         returns=ret.reshape(steps * n, -1)))
+                                         returns=ret.reshape(steps * n, -1), actor_input=actor_input,
+                                         critic_input=critic_input))
         disc_stats = self._update_disc(fake_t)
         update_s = time.perf_counter() - u0
 
