@@ -97,6 +97,17 @@ def test_reading_some_agents_equals_reading_all_and_selecting():
     env.close()
 
 
+def test_step_observations_and_windows_equal_the_separate_functions():
+    env = small_env(no_push_probability=0.0)
+    env.reset()
+    rng = np.random.default_rng(2)
+    for _ in range(6):
+        obs, _, _, _, info = env.step(rng.normal(0, 0.2, (4, env.act_dim)))
+    np.testing.assert_array_equal(info["final_obs"], env.observe())
+    np.testing.assert_array_equal(info["disc_windows"], env.disc_windows())
+    env.close()
+
+
 def test_env_state_round_trip_is_exact():
     env = small_env()
     env.reset()

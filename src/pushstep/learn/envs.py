@@ -18,7 +18,7 @@ import numpy as np
 
 from pushstep.body.skeleton import SITE_NAMES, load_humanoid_model, skeleton
 from pushstep.learn import rewards as R
-from pushstep.learn.features import pose_windows
+from pushstep.learn.features import observation_and_windows, pose_windows
 from pushstep.learn.observations import HEADING_FEATURES, LINK_FEATURES, heading_features, observation, yaw_of
 from pushstep.learn.reference_states import ReferenceStates
 from pushstep.physics.contacts import contact_table
@@ -261,6 +261,13 @@ class PushRecoveryEnv:
         """(N, 5, F) discriminator windows of the latest frames."""
         return pose_windows(self.hist_pos, self.hist_rot)
 
+    def _observe_all(self) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`observe` and :meth:`disc_windows` of every agent, computed together."""
+        obs, windows = observation_and_windows(self.hist_pos, self.hist_rot, self.hist_lin, self.hist_ang, OBS_FRAMES)
+        if self.config.observe_heading:
+            obs = np.concatenate([obs, heading_features(yaw_of(self.hist_rot[:, -1, 0]), self.heading0)], axis=1)
+        return obs, windows
+
     # ----- episodes ----------------------------------------------------------------------------
     def _sample_pushes(self, count: int) -> dict[str, np.ndarray]:
         cfg, rng = self.config, self.rng
@@ -407,8 +414,8 @@ class PushRecoveryEnv:
         turned = (measures["heading_dev"] > limit) & ~fallen if limit > 0 else np.zeros(self.n, dtype=bool)
         terminated = fallen | turned
         truncated = (self.episode_step >= self.max_steps) & ~terminated
-        obs = self.observe()
-        info = {"disc_windows": self.disc_windows(), "final_obs": obs, **measures, "turned": turned,
+        obs, windows = self._observe_all()
+        info = {"disc_windows": windows, "final_obs": obs, **measures, "turned": turned,
                 "push_force": self.push_force.copy(), "wall": self.wall_on.copy()}
         done = terminated | truncated
         pushed = (self.push_force > 0) & ~self.from_reference

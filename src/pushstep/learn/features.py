@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from pushstep.body.skeleton import load_humanoid_model, skeleton
-from pushstep.learn.observations import express, root_frame
+from pushstep.learn.observations import express, link_features, root_frame
 
 POSE_FEATURES = 9
 """Per link: position (3) and 6D orientation (6)."""
@@ -26,6 +26,21 @@ def pose_windows(pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
     origin, frame = root_frame(pos[:, -1, 0], rot[:, -1, 0])
     rel, six = express(origin, frame, pos, rot)
     return np.concatenate([rel, six], axis=-1).reshape(n, w, -1).astype(np.float32)
+
+
+def observation_and_windows(pos: np.ndarray, rot: np.ndarray, lin_vel: np.ndarray, ang_vel: np.ndarray,
+                            obs_frames: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`pushstep.learn.observations.observation` of the last ``obs_frames`` frames and
+    :func:`pose_windows` of all W frames of link histories (N, W, B, ...), computed together: both express the
+    links in the latest root frame, so that is done once."""
+    n, w = pos.shape[:2]
+    if not 1 <= obs_frames <= w:
+        raise ValueError(f"obs_frames must be in [1, {w}], got {obs_frames}")
+    origin, frame = root_frame(pos[:, -1, 0], rot[:, -1, 0])
+    rel, six = express(origin, frame, pos, rot)
+    windows = np.concatenate([rel, six], axis=-1).reshape(n, w, -1).astype(np.float32)
+    k = w - obs_frames
+    return link_features(rel[:, k:], six[:, k:], frame, lin_vel[:, k:], ang_vel[:, k:]), windows
 
 
 def qpos_link_poses(qpos: np.ndarray, model: mujoco.MjModel | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -57,11 +57,17 @@ def rotate(frame: np.ndarray, vec: np.ndarray) -> np.ndarray:
 def observation(pos: np.ndarray, rot: np.ndarray, lin_vel: np.ndarray, ang_vel: np.ndarray) -> np.ndarray:
     """(N, H * B * 15) observation from link histories, oldest frame first: ``pos`` (N, H, B, 3),
     ``rot`` (N, H, B, 3, 3), world velocities ``lin_vel``/``ang_vel`` (N, H, B, 3). Body 0 is the root."""
-    n = pos.shape[0]
     origin, frame = root_frame(pos[:, -1, 0], rot[:, -1, 0])
     rel, six = express(origin, frame, pos, rot)
+    return link_features(rel, six, frame, lin_vel, ang_vel)
+
+
+def link_features(rel: np.ndarray, six: np.ndarray, frame: np.ndarray, lin_vel: np.ndarray,
+                  ang_vel: np.ndarray) -> np.ndarray:
+    """(N, H * B * 15) observation from link poses already :func:`express`-ed in ``frame`` (N, 3, 3) and world
+    velocities (N, H, B, 3), which are rotated into it here."""
     features = np.concatenate([rel, six, rotate(frame, lin_vel), rotate(frame, ang_vel)], axis=-1)
-    return features.reshape(n, -1).astype(np.float32)
+    return features.reshape(len(rel), -1).astype(np.float32)
 
 
 def heading_features(heading: np.ndarray, start_heading: np.ndarray) -> np.ndarray:
