@@ -153,6 +153,30 @@ def test_heading_features_show_the_turn_that_link_features_cannot():
         env.close()
 
 
+def test_turn_features_see_a_whole_body_turn_that_the_link_features_cannot():
+    from scipy.spatial.transform import Rotation
+
+    clip = sway_clips(count=1, seconds=0.5)[0]
+    pos, rot = qpos_link_poses(clip[:5])
+    turn = Rotation.from_euler("z", 0.7).as_matrix()
+    turned_pos, turned_rot = pos @ turn.T + [0.3, -1.0, 0.0], turn @ rot
+    plain = pose_windows(pos[None], rot[None], np.zeros(1))
+    moved = pose_windows(turned_pos[None], turned_rot[None], np.zeros(1))
+    np.testing.assert_allclose(moved[..., :-2], plain[..., :-2], atol=1e-6)  # heading-invariant link features
+    np.testing.assert_allclose(np.arctan2(moved[..., -1], moved[..., -2]) - np.arctan2(plain[..., -1], plain[..., -2]),
+                               0.7, atol=1e-5)
+    windows = reference_windows([clip], [30.0], 30.0, heading_refs=[-0.7])
+    assert windows.shape == (11, 5, 16 * 9 + 2)
+    np.testing.assert_allclose(windows[0], pose_windows(pos[None], rot[None], np.array([-0.7]))[0], atol=1e-6)
+    env = small_env(no_push_probability=1.0, joint_noise_rad=0.0, disc_heading=True, heading_offset_probability=1.0,
+                    heading_offset_deg=60.0)
+    env.reset()
+    turns = np.arctan2(env.disc_windows()[:, :, -1], env.disc_windows()[:, :, -2])
+    np.testing.assert_allclose(turns, env._heading_offset[:, None].repeat(5, 1), atol=1e-4)  # offset starts look turned
+    assert np.abs(turns).max() > 0.05
+    env.close()
+
+
 def test_reference_windows_match_simulated_windows_of_same_pose():
     clips = sway_clips(count=1, seconds=1.0)
     windows = reference_windows(clips, [30.0], 30.0)

@@ -96,3 +96,25 @@ def test_instance_noise_keeps_a_thin_reference_manifold_from_saturating_the_rewa
     # with noise the small deviations are not decisive: the reward stays graded and closer to the reference's
     assert (noisy <= -0.99).float().mean().item() < 0.2
     assert noisy.mean().item() > plain.mean().item() + 0.5
+
+
+def test_widened_discriminator_scores_what_the_old_one_did_whatever_the_new_features():
+    from pushstep.learn.widen import FIRST_LAYER, widen_window_adam_state, widen_window_state
+
+    torch.manual_seed(0)
+    config = DiscriminatorConfig(hidden=(16, 8), ensemble=4)
+    old = Discriminator(6, 5, config)
+    old.update_normalizer(torch.randn(40, 5, 6) * 2 + 1, torch.randn(40, 5, 6))
+    opt = torch.optim.Adam(old.parameters(), lr=1e-3)
+    old(torch.randn(3, 5, 6)).sum().backward()
+    opt.step()
+    new = Discriminator(8, 5, config)
+    new.load_state_dict(widen_window_state(old.state_dict(), 5, 8))
+    windows = torch.randn(7, 5, 6)
+    extra = torch.randn(7, 5, 2) * 10
+    torch.testing.assert_close(new(torch.cat([windows, extra], -1)), old(windows))
+    widened = widen_window_adam_state(opt.state_dict(), tuple(old.state_dict()[FIRST_LAYER].shape), 5, 8)
+    moments = [m["exp_avg"] for m in widened["state"].values() if m["exp_avg"].shape == (16, 40)]
+    assert len(moments) == 1
+    per_frame = moments[0].reshape(16, 5, 8)
+    assert torch.all(per_frame[..., 6:] == 0) and torch.any(per_frame[..., :6] != 0)

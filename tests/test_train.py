@@ -119,6 +119,17 @@ def test_init_from_a_run_blind_to_the_heading_widens_its_networks(tmp_path, caps
     assert new["obs_dim"] == old["obs_dim"] + 2 and new["env_config"]["observe_heading"]
 
 
+def test_init_from_a_run_without_turn_features_widens_its_discriminator(tmp_path, capsys):
+    plain = smoke(8 * 32)
+    a = train_pretrain(plain, tmp_path / "a", progress=False)
+    turned = replace(plain, total_samples=a["samples"] + 8 * 32, env=replace(plain.env, disc_heading=True))
+    train_pretrain(turned, tmp_path / "b", progress=False, init_from=tmp_path / "a" / "checkpoint.pt")
+    assert "no turn features" in capsys.readouterr().out
+    old = torch.load(tmp_path / "a" / "checkpoint.pt", weights_only=False)["disc"]["hidden.0.weight"]
+    new = torch.load(tmp_path / "b" / "checkpoint.pt", weights_only=False)["disc"]["hidden.0.weight"]
+    assert new.shape == (old.shape[0], old.shape[1] + 5 * 2)
+
+
 def test_saved_config_keeps_the_behaviour_of_runs_older_than_a_key():
     values = dataclasses.asdict(load_config(None))
     assert values["env"]["action_smoothing"] > 0 and values["disc"]["instance_noise"] > 0  # today's defaults

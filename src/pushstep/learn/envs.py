@@ -104,6 +104,12 @@ class EnvConfig:
     """Append :func:`~pushstep.learn.observations.heading_features` (the start heading in the current heading
     frame) to the observation. Without it r_heading is unobservable: the link features do not change when the
     whole body turns, so a policy turned by a push cannot know it should turn back."""
+    disc_heading: bool = False
+    """Give every frame of the discriminator windows the turn from the episode's reference heading (cos, sin;
+    :func:`~pushstep.learn.features.pose_windows`); the reference clips' windows get theirs from each clip's
+    heading reference (first frame, or a turning clip's target). The link features are heading-invariant,
+    so without this the imitation term (weight 0.6) cannot tell an agent that a push left turned from one
+    that kept its heading: only r_heading (0.2 / 3) can."""
     heading_limit_deg: float = 0.0
     """End the episode, as a fall does (terminated, not bootstrapped), once the heading has turned more than
     this from the start heading; 0 = no limit. A hard form of r_heading: a policy that turns to take its
@@ -257,13 +263,17 @@ class PushRecoveryEnv:
         heading = yaw_of(self.hist_rot[rows, -1, 0])
         return np.concatenate([obs, heading_features(heading, self.heading0[rows])], axis=1)
 
+    def _disc_heading_ref(self) -> np.ndarray | None:
+        return self.heading0 if self.config.disc_heading else None
+
     def disc_windows(self) -> np.ndarray:
         """(N, 5, F) discriminator windows of the latest frames."""
-        return pose_windows(self.hist_pos, self.hist_rot)
+        return pose_windows(self.hist_pos, self.hist_rot, self._disc_heading_ref())
 
     def _observe_all(self) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`observe` and :meth:`disc_windows` of every agent, computed together."""
-        obs, windows = observation_and_windows(self.hist_pos, self.hist_rot, self.hist_lin, self.hist_ang, OBS_FRAMES)
+        obs, windows = observation_and_windows(self.hist_pos, self.hist_rot, self.hist_lin, self.hist_ang, OBS_FRAMES,
+                                               self._disc_heading_ref())
         if self.config.observe_heading:
             obs = np.concatenate([obs, heading_features(yaw_of(self.hist_rot[:, -1, 0]), self.heading0)], axis=1)
         return obs, windows

@@ -14,31 +14,46 @@ import mujoco
 import numpy as np
 
 from pushstep.body.skeleton import load_humanoid_model, skeleton
-from pushstep.learn.observations import express, link_features, root_frame
+from pushstep.learn.observations import express, link_features, root_frame, yaw_of
 
 POSE_FEATURES = 9
 """Per link: position (3) and 6D orientation (6)."""
+TURN_FEATURES = 2
+"""Per frame, optionally: cos and sin of the root's turn from a reference heading (see :func:`pose_windows`)."""
 
 
-def pose_windows(pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
-    """(N, W, B * 9) float32 windows from link positions (N, W, B, 3) and rotations (N, W, B, 3, 3)."""
+def pose_windows(pos: np.ndarray, rot: np.ndarray, heading_ref: np.ndarray | None = None) -> np.ndarray:
+    """(N, W, B * 9) float32 windows from link positions (N, W, B, 3) and rotations (N, W, B, 3, 3).
+
+    With ``heading_ref`` (N,) (yaw, rad) every frame also gets cos and sin of the root's turn from it
+    (N, W, B * 9 + 2): the link features are heading-invariant, so only these let a discriminator see that
+    an agent stands turned away from the heading it should keep."""
     n, w = pos.shape[:2]
     origin, frame = root_frame(pos[:, -1, 0], rot[:, -1, 0])
     rel, six = express(origin, frame, pos, rot)
-    return np.concatenate([rel, six], axis=-1).reshape(n, w, -1).astype(np.float32)
+    return _windows(rel, six, rot, heading_ref)
+
+
+def _windows(rel: np.ndarray, six: np.ndarray, rot: np.ndarray, heading_ref: np.ndarray | None) -> np.ndarray:
+    n, w = rel.shape[:2]
+    windows = np.concatenate([rel, six], axis=-1).reshape(n, w, -1)
+    if heading_ref is not None:
+        turn = yaw_of(rot[:, :, 0]) - np.asarray(heading_ref, float).reshape(n, 1)
+        windows = np.concatenate([windows, np.cos(turn)[..., None], np.sin(turn)[..., None]], axis=-1)
+    return windows.astype(np.float32)
 
 
 def observation_and_windows(pos: np.ndarray, rot: np.ndarray, lin_vel: np.ndarray, ang_vel: np.ndarray,
-                            obs_frames: int) -> tuple[np.ndarray, np.ndarray]:
+                            obs_frames: int, heading_ref: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`pushstep.learn.observations.observation` of the last ``obs_frames`` frames and
-    :func:`pose_windows` of all W frames of link histories (N, W, B, ...), computed together: both express the
-    links in the latest root frame, so that is done once."""
+    :func:`pose_windows` (with ``heading_ref``) of all W frames of link histories (N, W, B, ...), computed
+    together: both express the links in the latest root frame, so that is done once."""
     n, w = pos.shape[:2]
     if not 1 <= obs_frames <= w:
         raise ValueError(f"obs_frames must be in [1, {w}], got {obs_frames}")
     origin, frame = root_frame(pos[:, -1, 0], rot[:, -1, 0])
     rel, six = express(origin, frame, pos, rot)
-    windows = np.concatenate([rel, six], axis=-1).reshape(n, w, -1).astype(np.float32)
+    windows = _windows(rel, six, rot, heading_ref)
     k = w - obs_frames
     return link_features(rel[:, k:], six[:, k:], frame, lin_vel[:, k:], ang_vel[:, k:]), windows
 
@@ -70,17 +85,21 @@ def resample(qpos: np.ndarray, fps: float, target_fps: float) -> np.ndarray:
 
 
 def reference_windows(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], control_hz: float,
-                      window: int = 5) -> np.ndarray:
-    """All windows (M, W, F) of every clip sampled at the control rate."""
+                      window: int = 5, heading_refs: Sequence[float] | None = None) -> np.ndarray:
+    """All windows (M, W, F) of every clip sampled at the control rate; with ``heading_refs`` (one yaw per
+    clip, rad) they carry the turn features of :func:`pose_windows` relative to it."""
+    if heading_refs is not None and len(heading_refs) != len(qpos_clips):
+        raise ValueError("reference windows: need one reference heading per clip")
     model = load_humanoid_model()
     out = []
-    for qpos, clip_fps in zip(qpos_clips, fps):
+    for k, (qpos, clip_fps) in enumerate(zip(qpos_clips, fps)):
         pos, rot = qpos_link_poses(resample(np.asarray(qpos, float), clip_fps, control_hz), model)
         if len(pos) < window:
             continue
         starts = np.arange(len(pos) - window + 1)
         idx = starts[:, None] + np.arange(window)[None, :]
-        out.append(pose_windows(pos[idx], rot[idx]))
+        ref = None if heading_refs is None else np.full(len(starts), float(heading_refs[k]))
+        out.append(pose_windows(pos[idx], rot[idx], ref))
     if not out:
         raise ValueError(f"reference motions: no clip has {window} frames at {control_hz:g} Hz")
     return np.concatenate(out)

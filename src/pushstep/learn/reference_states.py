@@ -40,10 +40,19 @@ class ReferenceStates:
         return int(self.qpos.shape[0])
 
 
-def _yaw_of_quat(quat: np.ndarray) -> float:
+def yaw_of_quat(quat: np.ndarray) -> float:
+    """Heading (yaw, rad) of a root quaternion (w, x, y, z)."""
     mat = np.empty(9)
     mujoco.mju_quat2Mat(mat, np.asarray(quat, float))
     return float(yaw_of(mat.reshape(3, 3)))
+
+
+def clip_heading_reference(clip) -> float:
+    """The heading (yaw, rad) a clip's motion is judged against: its target heading where its metadata has
+    one (``extra["target_heading_deg"]``, relative to the first frame: a turning clip), else its first frame's."""
+    first = yaw_of_quat(clip.qpos[0, 3:7])
+    target = clip.meta.extra.get("target_heading_deg")
+    return first if target is None else first + math.radians(float(target))
 
 
 def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], walls: Sequence[bool],
@@ -86,7 +95,7 @@ def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], wal
             keep = (t < interval[0]) | (t > interval[1])
         qs.append(q[keep])
         vs.append(vel[keep])
-        heading = _yaw_of_quat(qpos[0, 3:7]) if target is None else float(target)
+        heading = yaw_of_quat(qpos[0, 3:7]) if target is None else float(target)
         h0.append(np.full(int(keep.sum()), heading))
         ws.append(np.full(int(keep.sum()), bool(wall)))
         ts.append(np.full(int(keep.sum()), bool(turns)))
@@ -99,10 +108,7 @@ def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], wal
 def clip_states(clips: Sequence) -> ReferenceStates:
     """Start states of :class:`pushstep.motion.clip.Clip` objects (wall flag, push interval and target heading,
     ``extra["target_heading_deg"]`` relative to the first frame's heading, from their metadata)."""
-    targets = []
-    for c in clips:
-        target = c.meta.extra.get("target_heading_deg")
-        targets.append(None if target is None else _yaw_of_quat(c.qpos[0, 3:7]) + math.radians(float(target)))
+    targets = [None if c.meta.extra.get("target_heading_deg") is None else clip_heading_reference(c) for c in clips]
     return reference_states([c.qpos for c in clips], [c.fps for c in clips],
                             [c.meta.wall_distance_m is not None for c in clips],
                             [c.meta.push_interval_s for c in clips], targets,

@@ -29,16 +29,18 @@ from pushstep.learn.allocator import retain_freed_memory
 from pushstep.learn.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint, set_rng_states
 from pushstep.learn.discriminator import Discriminator, DiscriminatorConfig
 from pushstep.learn.envs import DISC_FRAMES, OBS_FRAMES, EnvConfig, PushRecoveryEnv
-from pushstep.learn.features import reference_windows, sway_clips
+from pushstep.learn.features import TURN_FEATURES, reference_windows, sway_clips
 from pushstep.learn.mirror import observation_mirror
 from pushstep.learn.nets import Actor, ActorConfig, CriticConfig, MultiCritic
 from pushstep.learn.observations import HEADING_FEATURES
 from pushstep.learn.ppo import PPOBatch, PPOConfig, PPOUpdater, adam, load_adam_state
 from pushstep.learn.normalizer import batch_moments
-from pushstep.learn.reference_states import ReferenceStates, clip_states, reference_states
+from pushstep.learn.reference_states import (ReferenceStates, clip_heading_reference, clip_states, reference_states,
+                                             yaw_of_quat)
 from pushstep.learn.rewards import WEIGHTS, RewardConfig
 from pushstep.learn.trials import grid, run_trials
-from pushstep.learn.widen import FIRST_LAYER, widen_adam_state, widen_network_state
+from pushstep.learn.widen import (FIRST_LAYER, widen_adam_state, widen_network_state, widen_window_adam_state,
+                                  widen_window_state)
 
 COLUMNS = ("imitation", "balance", "quality")
 RESUME_MAY_CHANGE = ("total_samples", "checkpoint_minutes", "probe_every_iters", "torch_threads", "disc_lr",
@@ -230,11 +232,13 @@ def load_reference(config: TrainConfig) -> tuple[np.ndarray, ReferenceStates, st
         from pushstep.motion.clip import load_clip
 
         clips = [load_clip(p) for p in paths]
-        windows = reference_windows([c.qpos for c in clips], [c.fps for c in clips], hz, DISC_FRAMES)
+        refs = [clip_heading_reference(c) for c in clips] if config.env.disc_heading else None
+        windows = reference_windows([c.qpos for c in clips], [c.fps for c in clips], hz, DISC_FRAMES, refs)
         return windows, clip_states(clips), f"{len(clips)} clips from {folder}"
     qpos = sway_clips()
     fps = [30.0] * len(qpos)
-    return reference_windows(qpos, fps, hz, DISC_FRAMES), reference_states(qpos, fps, [False] * len(qpos)), \
+    refs = [yaw_of_quat(q[0, 3:7]) for q in qpos] if config.env.disc_heading else None
+    return reference_windows(qpos, fps, hz, DISC_FRAMES, refs), reference_states(qpos, fps, [False] * len(qpos)), \
         f"synthetic sway ({len(qpos)} clips; no *.npz in {folder})"
 
 
@@ -341,7 +345,9 @@ class Trainer:
 
     def _widened(self, state: dict[str, Any], source: str) -> dict[str, Any]:
         """``state`` with its actor and critic grown by the heading features, where the source run did not
-        observe the heading and this one does (:mod:`pushstep.learn.widen`); otherwise ``state`` itself."""
+        observe the heading and this one does, and its discriminator grown by the turn features, where the
+        source's windows lack them and this run's have them (:mod:`pushstep.learn.widen`)."""
+        state = self._disc_widened(state, source)
         source_observes = saved_config(state["config"]).env.observe_heading
         if source_observes or not self.config.env.observe_heading:
             return state
@@ -356,6 +362,18 @@ class Trainer:
         print(f"note: {source} did not observe the heading; its actor and critic get {HEADING_FEATURES} zero-weight "
               f"inputs for it", flush=True)
         return out
+
+    def _disc_widened(self, state: dict[str, Any], source: str) -> dict[str, Any]:
+        if saved_config(state["config"]).env.disc_heading or not self.config.env.disc_heading:
+            return state
+        shape = tuple(state["disc"][FIRST_LAYER].shape)
+        new_frame = self.real.shape[-1]
+        if shape[1] + DISC_FRAMES * TURN_FEATURES != DISC_FRAMES * new_frame:
+            return state  # some other difference: reported by the shape check
+        print(f"note: {source}'s discriminator windows had no turn features; it gets {TURN_FEATURES} zero-weight "
+              f"inputs per frame for them", flush=True)
+        return dict(state, disc=widen_window_state(state["disc"], DISC_FRAMES, new_frame),
+                    disc_opt=widen_window_adam_state(state["disc_opt"], shape, DISC_FRAMES, new_frame))
 
     def reference_digest(self) -> str:
         import hashlib

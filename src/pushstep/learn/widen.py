@@ -1,10 +1,12 @@
-"""Growing a trained network's observation: features appended to it start with zero weights.
+"""Growing a trained network's input: features added to it start with zero weights.
 
 For ``--init-from`` a run whose observation lacks features this config appends (``env.observe_heading``):
 the first layer gets zero input columns for them, its Adam moments zero entries, and the observation
 normaliser the identity (mean 0, variance 1). The widened network computes exactly what the old one did
 until training moves the new weights. The normaliser's sample count is shared by all features, so after a
 long run the appended features keep those unit statistics: fine for bounded features such as a cos/sin pair.
+The discriminator's windows grow the same way, by features appended to every frame (``env.disc_heading``):
+:func:`widen_window_state`.
 """
 from __future__ import annotations
 
@@ -46,6 +48,52 @@ def widen_adam_state(optimizer_state: dict[str, Any], first_layer_shape: tuple[i
         for key in ("exp_avg", "exp_avg_sq"):
             value = moments[key]
             moments[key] = torch.cat([value, value.new_zeros(value.shape[0], new_dim - value.shape[1])], dim=1)
+    if found != 1:
+        raise ValueError(f"widen: expected one optimiser entry of shape {tuple(first_layer_shape)}, found {found}")
+    return out
+
+
+def _spread(value: torch.Tensor, window: int, old_frame: int, new_frame: int, fill: float) -> torch.Tensor:
+    """``value`` (..., window * old_frame) laid out as (..., window * new_frame): each frame's features first,
+    then ``new_frame - old_frame`` entries of ``fill``."""
+    head = value.shape[:-1]
+    out = value.new_full((*head, window, new_frame), fill)
+    out[..., :old_frame] = value.reshape(*head, window, old_frame)
+    return out.reshape(*head, window * new_frame)
+
+
+def widen_window_state(state: dict[str, torch.Tensor], window: int, new_frame: int) -> dict[str, torch.Tensor]:
+    """Copy of a :class:`~pushstep.learn.discriminator.Discriminator` ``state_dict`` whose frames grow from
+    ``old_frame`` (the first layer's input size / ``window``) to ``new_frame`` features, the new ones appended to
+    every frame with zero weights and identity normalisation."""
+    weight = state[FIRST_LAYER]
+    if weight.shape[1] % window:
+        raise ValueError(f"widen: input size {weight.shape[1]} is not {window} frames")
+    old_frame = weight.shape[1] // window
+    if new_frame < old_frame:
+        raise ValueError(f"widen: cannot shrink frames from {old_frame} to {new_frame} features")
+    out = dict(state)
+    out[FIRST_LAYER] = _spread(weight, window, old_frame, new_frame, 0.0)
+    out["input_norm.mean"] = _spread(state["input_norm.mean"], window, old_frame, new_frame, 0.0)
+    out["input_norm.var"] = _spread(state["input_norm.var"], window, old_frame, new_frame, 1.0)
+    return out
+
+
+def widen_window_adam_state(optimizer_state: dict[str, Any], first_layer_shape: tuple[int, int], window: int,
+                            new_frame: int) -> dict[str, Any]:
+    """:func:`widen_adam_state` for :func:`widen_window_state`: the first layer's moments get zeros for the
+    features appended to every frame."""
+    out = copy.deepcopy(optimizer_state)
+    if not out["state"]:
+        return out
+    old_frame = first_layer_shape[1] // window
+    found = 0
+    for moments in out["state"].values():
+        if tuple(moments["exp_avg"].shape) != tuple(first_layer_shape):
+            continue
+        found += 1
+        for key in ("exp_avg", "exp_avg_sq"):
+            moments[key] = _spread(moments[key], window, old_frame, new_frame, 0.0)
     if found != 1:
         raise ValueError(f"widen: expected one optimiser entry of shape {tuple(first_layer_shape)}, found {found}")
     return out
