@@ -128,6 +128,8 @@ def test_init_from_a_run_without_turn_features_widens_its_discriminator(tmp_path
     old = torch.load(tmp_path / "a" / "checkpoint.pt", weights_only=False)["disc"]["hidden.0.weight"]
     new = torch.load(tmp_path / "b" / "checkpoint.pt", weights_only=False)["disc"]["hidden.0.weight"]
     assert new.shape == (old.shape[0], old.shape[1] + 5 * 2)
+    norm = torch.load(tmp_path / "b" / "checkpoint.pt", weights_only=False)["disc"]["input_norm.var"].reshape(5, -1)
+    assert torch.all(norm[:, -2:] < 0.5)  # the sway clips hardly turn: not the identity's unit variance
 
 
 def test_saved_config_keeps_the_behaviour_of_runs_older_than_a_key():

@@ -371,9 +371,19 @@ class Trainer:
         if shape[1] + DISC_FRAMES * TURN_FEATURES != DISC_FRAMES * new_frame:
             return state  # some other difference: reported by the shape check
         print(f"note: {source}'s discriminator windows had no turn features; it gets {TURN_FEATURES} zero-weight "
-              f"inputs per frame for them", flush=True)
-        return dict(state, disc=widen_window_state(state["disc"], DISC_FRAMES, new_frame),
-                    disc_opt=widen_window_adam_state(state["disc_opt"], shape, DISC_FRAMES, new_frame))
+              f"inputs per frame for them, normalised by the reference windows' statistics", flush=True)
+        disc = widen_window_state(state["disc"], DISC_FRAMES, new_frame)
+        # The normaliser's count is that of the whole run, so the new features' statistics would stay at the
+        # identity for good: start them at the reference windows' (a turn of 30 deg is then ~3 std off).
+        new = torch.zeros(DISC_FRAMES, new_frame, dtype=torch.bool)
+        new[:, -TURN_FEATURES:] = True
+        new = new.reshape(-1)
+        real = torch.from_numpy(self.real.reshape(len(self.real), -1)[:, new.numpy()]).to(torch.float64)
+        disc["input_norm.mean"] = disc["input_norm.mean"].clone()
+        disc["input_norm.var"] = disc["input_norm.var"].clone()
+        disc["input_norm.mean"][new] = real.mean(dim=0)
+        disc["input_norm.var"][new] = real.var(dim=0, correction=0)
+        return dict(state, disc=disc, disc_opt=widen_window_adam_state(state["disc_opt"], shape, DISC_FRAMES, new_frame))
 
     def reference_digest(self) -> str:
         import hashlib
