@@ -34,6 +34,13 @@ def test_log_std_is_clamped_and_state_dependent_option():
     with torch.no_grad():
         actor.log_std_param.fill_(-20.0)
     assert torch.allclose(actor.distribution(torch.zeros(1, 4)).stddev, torch.full((1, 2), 0.01))
+    # a floor above the learned std (a resumed run raising the exploration) lifts it, the mean stays
+    floored = Actor(4, 2, ActorConfig(hidden=(16,), init_std=0.05, min_std=0.1))
+    floored.load_state_dict(actor.state_dict())
+    assert torch.allclose(floored.distribution(torch.zeros(1, 4)).stddev, torch.full((1, 2), 0.1))
+    assert torch.equal(floored.distribution(torch.ones(1, 4)).mean, actor.distribution(torch.ones(1, 4)).mean)
+    with pytest.raises(ValueError, match="min_std"):
+        Actor(4, 2, ActorConfig(min_std=0.5, max_std=0.3))
 
     dependent = Actor(4, 2, ActorConfig(hidden=(16,), state_dependent_std=True, init_std=0.2))
     assert dependent.log_std_param is None and dependent.log_std_head is not None

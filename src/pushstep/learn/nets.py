@@ -112,7 +112,7 @@ class ActorConfig:
     init_std: float = 0.05
     """Standard deviation at initialisation (ICCGAN uses about 0.05)."""
     min_std: float = 0.01
-    """Lower clamp of the standard deviation."""
+    """Lower clamp of the standard deviation (a resumed run may raise it: a floor under the exploration)."""
     max_std: float = 1.0
     """Upper clamp of the standard deviation."""
     obs_clip: float = 5.0
@@ -136,8 +136,8 @@ class Actor(GaussianPolicy):
     def __init__(self, obs_dim: int, act_dim: int, config: ActorConfig | None = None) -> None:
         super().__init__()
         self.config = config = config or ActorConfig()
-        if not 0.0 < config.min_std <= config.init_std <= config.max_std:
-            raise ValueError("need 0 < min_std <= init_std <= max_std")
+        if not (0.0 < config.min_std <= config.max_std and 0.0 < config.init_std <= config.max_std):
+            raise ValueError("need 0 < min_std <= max_std and 0 < init_std <= max_std")
         self.obs_dim = obs_dim
         self.act_dim = act_dim
         self.obs_norm = RunningNorm(obs_dim, clip=config.obs_clip)
