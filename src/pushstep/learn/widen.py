@@ -11,6 +11,7 @@ The discriminator's windows grow the same way, by features appended to every fra
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from typing import Any
 
 import torch
@@ -37,6 +38,14 @@ def widen_network_state(state: dict[str, torch.Tensor], new_dim: int) -> dict[st
 def widen_adam_state(optimizer_state: dict[str, Any], first_layer_shape: tuple[int, int], new_dim: int) -> dict[str, Any]:
     """Copy of an Adam ``state_dict`` with the moments of the first layer (the parameter of shape
     ``first_layer_shape``) padded with zeros to ``new_dim`` inputs; learning rates and step counts kept."""
+    return _pad_first_layer_moments(optimizer_state, first_layer_shape, lambda value: torch.cat(
+        [value, value.new_zeros(value.shape[0], new_dim - value.shape[1])], dim=1))
+
+
+def _pad_first_layer_moments(optimizer_state: dict[str, Any], first_layer_shape: tuple[int, int],
+                             pad: Callable[[torch.Tensor], torch.Tensor]) -> dict[str, Any]:
+    """Copy of an Adam ``state_dict`` whose first-layer moments (the one entry of ``first_layer_shape``) are
+    replaced by ``pad(moment)``."""
     out = copy.deepcopy(optimizer_state)
     if not out["state"]:
         return out  # never stepped: no moments to pad
@@ -46,12 +55,10 @@ def widen_adam_state(optimizer_state: dict[str, Any], first_layer_shape: tuple[i
             continue
         found += 1
         for key in ("exp_avg", "exp_avg_sq"):
-            value = moments[key]
-            moments[key] = torch.cat([value, value.new_zeros(value.shape[0], new_dim - value.shape[1])], dim=1)
+            moments[key] = pad(moments[key])
     if found != 1:
         raise ValueError(f"widen: expected one optimiser entry of shape {tuple(first_layer_shape)}, found {found}")
     return out
-
 
 def _spread(value: torch.Tensor, window: int, old_frame: int, new_frame: int, fill: float) -> torch.Tensor:
     """``value`` (..., window * old_frame) laid out as (..., window * new_frame): each frame's features first,
@@ -83,17 +90,6 @@ def widen_window_adam_state(optimizer_state: dict[str, Any], first_layer_shape: 
                             new_frame: int) -> dict[str, Any]:
     """:func:`widen_adam_state` for :func:`widen_window_state`: the first layer's moments get zeros for the
     features appended to every frame."""
-    out = copy.deepcopy(optimizer_state)
-    if not out["state"]:
-        return out
     old_frame = first_layer_shape[1] // window
-    found = 0
-    for moments in out["state"].values():
-        if tuple(moments["exp_avg"].shape) != tuple(first_layer_shape):
-            continue
-        found += 1
-        for key in ("exp_avg", "exp_avg_sq"):
-            moments[key] = _spread(moments[key], window, old_frame, new_frame, 0.0)
-    if found != 1:
-        raise ValueError(f"widen: expected one optimiser entry of shape {tuple(first_layer_shape)}, found {found}")
-    return out
+    return _pad_first_layer_moments(optimizer_state, first_layer_shape,
+                                    lambda value: _spread(value, window, old_frame, new_frame, 0.0))
