@@ -258,6 +258,10 @@ class PushRecoveryEnv:
         rows = slice(None) if ids is None else ids
         obs = observation(self.hist_pos[rows, -OBS_FRAMES:], self.hist_rot[rows, -OBS_FRAMES:],
                           self.hist_lin[rows, -OBS_FRAMES:], self.hist_ang[rows, -OBS_FRAMES:])
+        return self._with_heading(obs, rows)
+
+    def _with_heading(self, obs: np.ndarray, rows) -> np.ndarray:
+        """``obs`` of agents ``rows`` with the heading features appended where the config observes them."""
         if not self.config.observe_heading:
             return obs
         heading = yaw_of(self.hist_rot[rows, -1, 0])
@@ -274,9 +278,7 @@ class PushRecoveryEnv:
         """:meth:`observe` and :meth:`disc_windows` of every agent, computed together."""
         obs, windows = observation_and_windows(self.hist_pos, self.hist_rot, self.hist_lin, self.hist_ang, OBS_FRAMES,
                                                self._disc_heading_ref())
-        if self.config.observe_heading:
-            obs = np.concatenate([obs, heading_features(yaw_of(self.hist_rot[:, -1, 0]), self.heading0)], axis=1)
-        return obs, windows
+        return self._with_heading(obs, slice(None)), windows
 
     # ----- episodes ----------------------------------------------------------------------------
     def _sample_pushes(self, count: int) -> dict[str, np.ndarray]:

@@ -28,7 +28,6 @@ def pose_windows(pos: np.ndarray, rot: np.ndarray, heading_ref: np.ndarray | Non
     With ``heading_ref`` (N,) (yaw, rad) every frame also gets cos and sin of the root's turn from it
     (N, W, B * 9 + 2): the link features are heading-invariant, so only these let a discriminator see that
     an agent stands turned away from the heading it should keep."""
-    n, w = pos.shape[:2]
     origin, frame = root_frame(pos[:, -1, 0], rot[:, -1, 0])
     rel, six = express(origin, frame, pos, rot)
     return _windows(rel, six, rot, heading_ref)
@@ -48,7 +47,7 @@ def observation_and_windows(pos: np.ndarray, rot: np.ndarray, lin_vel: np.ndarra
     """:func:`pushstep.learn.observations.observation` of the last ``obs_frames`` frames and
     :func:`pose_windows` (with ``heading_ref``) of all W frames of link histories (N, W, B, ...), computed
     together: both express the links in the latest root frame, so that is done once."""
-    n, w = pos.shape[:2]
+    w = pos.shape[1]
     if not 1 <= obs_frames <= w:
         raise ValueError(f"obs_frames must be in [1, {w}], got {obs_frames}")
     origin, frame = root_frame(pos[:, -1, 0], rot[:, -1, 0])
