@@ -375,14 +375,11 @@ class Trainer:
         disc = widen_window_state(state["disc"], DISC_FRAMES, new_frame)
         # The normaliser's count is that of the whole run, so the new features' statistics would stay at the
         # identity for good: start them at the reference windows' (a turn of 30 deg is then ~3 std off).
-        new = torch.zeros(DISC_FRAMES, new_frame, dtype=torch.bool)
-        new[:, -TURN_FEATURES:] = True
-        new = new.reshape(-1)
-        real = torch.from_numpy(self.real.reshape(len(self.real), -1)[:, new.numpy()]).to(torch.float64)
-        disc["input_norm.mean"] = disc["input_norm.mean"].clone()
-        disc["input_norm.var"] = disc["input_norm.var"].clone()
-        disc["input_norm.mean"][new] = real.mean(dim=0)
-        disc["input_norm.var"][new] = real.var(dim=0, correction=0)
+        turn = torch.from_numpy(self.real[..., -TURN_FEATURES:]).to(torch.float64)  # (M, W, 2)
+        for key, stat in (("mean", turn.mean(dim=0)), ("var", turn.var(dim=0, correction=0))):
+            per_frame = disc[f"input_norm.{key}"].clone().reshape(DISC_FRAMES, new_frame)
+            per_frame[:, -TURN_FEATURES:] = stat
+            disc[f"input_norm.{key}"] = per_frame.reshape(-1)
         return dict(state, disc=disc, disc_opt=widen_window_adam_state(state["disc_opt"], shape, DISC_FRAMES, new_frame))
 
     def reference_digest(self) -> str:
@@ -461,9 +458,10 @@ class Trainer:
         with torch.no_grad():
             # One normalised batch for values, log-probabilities and the update (the two normalisers merge the
             # same moments, so they normally agree).
-            actor_input = self.actor.normalise(obs_t.reshape((steps + 1) * n, -1))
+            all_obs = obs_t.reshape((steps + 1) * n, -1)
+            actor_input = self.actor.normalise(all_obs)
             same = self.critic.obs_norm.same_as(self.actor.obs_norm)
-            critic_input = actor_input if same else self.critic.normalise(obs_t.reshape((steps + 1) * n, -1))
+            critic_input = actor_input if same else self.critic.normalise(all_obs)
             values = self.critic.value_denorm(self.critic.forward_normalised(critic_input)).reshape(steps + 1, n, -1)
             at_timeout = torch.zeros_like(rew_t)
             for t, ids, o in ro.final:
