@@ -120,6 +120,8 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
         "foot_sliding_cm_recovered": float(res.foot_sliding_cm[res.success].mean()) if res.success.any() else None,
         "heading_dev_deg_recovered_by_force": {f"{x:g}": _mean_or_none(res.heading_dev_deg[res.success & (res.force_N == x)])
                                                for x in np.unique(res.force_N)},
+        "foot_sliding_cm_recovered_by_force": {f"{x:g}": _mean_or_none(res.foot_sliding_cm[res.success & (res.force_N == x)])
+                                               for x in np.unique(res.force_N)},
         # where the policy turns and falls: per push direction, over every force of the grid
         "heading_dev_deg_by_angle": {f"{x:g}": float(res.heading_dev_deg[res.angle_deg == x].mean())
                                      for x in unique_angles},

@@ -47,12 +47,12 @@ RESUME_MAY_CHANGE = ("total_samples", "checkpoint_minutes", "probe_every_iters",
                      "overlap_update", "actor.bf16_input_layer", "critic.bf16_input_layer", "actor.bf16_hidden_layers",
                      "critic.bf16_hidden_layers", "env.heading_limit_deg", "env.heading_offset_probability",
                      "env.heading_offset_deg", "env.reference_turn_share",
-                     "env.rewards.heading_progress_weight", "actor.min_std")
+                     "env.rewards.heading_progress_weight", "env.rewards.foot_slide_scale_m", "actor.min_std")
 """Config keys a resumed run may change (the budget, bookkeeping, the arithmetic precision of the hidden
 layers, the discriminator's learning rate, which is the knob for a discriminator that wins too fast, and the
-heading limit, start-heading offsets, the turning clips' share of reference starts and the heading shaping,
-which a fine-tuning run adds or tightens in steps, and the floor of the exploration std); any other change is
-refused. A dotted key names a field of a section."""
+heading limit, start-heading offsets, the turning clips' share of reference starts, the heading shaping and
+the foot-sliding scale, which a fine-tuning run adds or tightens in steps, and the floor of the exploration
+std); any other change is refused. A dotted key names a field of a section."""
 
 
 @dataclass(frozen=True)
