@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from pushstep.experiments.pretrain_eval import evaluate
+from pushstep.experiments.pretrain_eval import evaluate, load_policy, quiet_stance
 from pushstep.learn.train import load_config, train_pretrain
 
 torch.set_num_threads(1)
@@ -24,7 +24,8 @@ def policy(tmp_path_factory):
 def test_evaluate_keys_and_ranges(policy):
     result = evaluate(policy, seed=1, angles=[0.0, 180.0], forces=[30.0, 400.0], durations=[1.0], torch_threads=1)
     for key in ("trials", "success_rate", "success_rate_le_200N", "heading_dev_deg", "foot_sliding_cm",
-                "kinetic_energy_J", "max_push_N", "max_push_N_by_angle", "samples_trained", "train_wall_h"):
+                "kinetic_energy_J", "max_push_N", "max_push_N_by_angle", "samples_trained", "train_wall_h",
+                "stance_foot_sliding_cm", "stance_action_rate_rad", "stance_action_rate_worst_joint"):
         assert key in result
     assert result["trials"] == 4
     assert 0.0 <= result["success_rate"] <= 1.0
@@ -53,3 +54,23 @@ def test_evaluate_rejects_bad_input(policy, tmp_path):
         evaluate(policy, angles=[], forces=[10.0], durations=[1.0])
     with pytest.raises(ValueError):
         evaluate(tmp_path / "missing.pt")
+
+
+def test_quiet_stance_measures_the_change_of_the_actions_and_the_sliding(policy):
+    _, env_config, _ = load_policy(policy)
+    still = quiet_stance(lambda obs: np.zeros((len(obs), 33)), env_config, seed=3, seconds=2.0)
+    assert still["stance_action_rate_rad"] == 0.0
+    assert still["stance_fell"] == 0  # the PD-held neutral stance stands
+    assert 0.0 <= still["stance_foot_sliding_cm"] < 5.0
+    calls = {"n": 0}
+
+    def knee_buzz(obs):  # the left knee's target flips by 0.1 rad every control step
+        calls["n"] += 1
+        actions = np.zeros((len(obs), 33))
+        actions[:, 24] = 0.05 if calls["n"] % 2 else -0.05
+        return actions
+
+    buzz = quiet_stance(knee_buzz, env_config, seed=3, seconds=2.0)
+    assert buzz["stance_action_rate_worst_joint"] == "left_knee_flex"
+    assert np.isclose(buzz["stance_action_rate_worst_rad"], 0.1)
+    assert np.isclose(buzz["stance_action_rate_rad"], 0.1 / 33)

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from pushstep.body.skeleton import skeleton
 from pushstep.learn.envs import EnvConfig
 from pushstep.learn.nets import Actor, ActorConfig
 from pushstep.learn.rewards import RewardConfig
@@ -127,9 +128,36 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
                                      for x in unique_angles},
         "success_by_angle": {f"{x:g}": float(res.success[res.angle_deg == x].mean()) for x in unique_angles},
     }
+    result.update(quiet_stance(policy, env_config, seed))
     if out_dir is not None:
         result["figures"] = write_figures(policy, env_config, Path(out_dir), seed)
     return result
+
+
+def quiet_stance(policy, env_config: EnvConfig, seed: int, seconds: float = 6.0, settle_s: float = 1.0,
+                 n_agents: int = 8) -> dict[str, Any]:
+    """Standing unpushed (from the noisy neutral stance): foot sliding over ``seconds`` and the mean change of
+    the policy's actions per control step after ``settle_s``, overall and for the joint that changes most.
+    A still stance slides a few centimetres as it settles and its actions stop changing; a policy that
+    oscillates with its servos shows here first."""
+    actions: list[np.ndarray] = []
+
+    def recorded(obs: np.ndarray) -> np.ndarray:
+        a = np.asarray(policy(obs), dtype=float)
+        actions.append(a)
+        return a
+
+    zeros = np.zeros(n_agents)
+    res = run_trials(recorded, np.linspace(0.0, 360.0, n_agents, endpoint=False), zeros, np.ones(n_agents),
+                     env_config, seconds=seconds, seed=seed, noise=True)
+    settle = int(round(settle_s * env_config.control_hz))
+    rate = np.abs(np.diff(np.asarray(actions)[settle:], axis=0)).mean(axis=(0, 1))  # (joints,)
+    worst = int(np.argmax(rate))
+    return {"stance_foot_sliding_cm": float(res.foot_sliding_cm.mean()),
+            "stance_action_rate_rad": float(rate.mean()),
+            "stance_action_rate_worst_joint": skeleton().joint_names[worst],
+            "stance_action_rate_worst_rad": float(rate[worst]),
+            "stance_fell": int((~res.success).sum())}
 
 
 def _mean_or_none(values: np.ndarray) -> float | None:
