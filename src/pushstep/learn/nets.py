@@ -47,6 +47,13 @@ def make_output_layer(in_dim: int, out_dim: int, gain: float, bias: float = 0.0)
     return layer
 
 
+def cpu_has_native_bf16() -> bool:
+    """Whether this CPU multiplies bfloat16 natively (AVX512-BF16 or AMX). Without it (AVX2 only) oneDNN
+    emulates bfloat16 and a 1024 x 1000 x 256 product takes 9 times as long as in float32 (measured in
+    session 14), so the ``bf16_*`` options cost speed instead of saving it."""
+    return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+
+
 def linear_bf16(layer: nn.Linear, x: torch.Tensor) -> torch.Tensor:
     """``layer(x)`` with the matrix product (forward and weight gradient) in bfloat16 and the result, bias
     and parameters in float32. On CPUs with AVX512-BF16 this halves the cost of the wide observation layer;

@@ -9,6 +9,7 @@ import torch
 from torch import nn
 
 from pushstep.learn.mirror import SignedPermutation, symmetry_loss
+from pushstep.learn.smoothness import second_difference_loss
 from pushstep.learn.nets import GaussianPolicy, MultiCritic
 
 
@@ -116,6 +117,12 @@ class PPOConfig:
     symmetry_samples: int = 256
     """The symmetry loss of a minibatch is estimated on its first ``symmetry_samples`` samples (a random subset:
     minibatches are random) to bound its cost, an extra actor pass."""
+    smoothness_weight: float = 0.0
+    """Weight of the temporal smoothness loss on the actor's mean action
+    (:func:`pushstep.learn.smoothness.second_difference_loss`, needs ``PPOBatch.interior``); 0 = off."""
+    smoothness_samples: int = 256
+    """Each minibatch step estimates the smoothness loss on this many interior samples drawn at random from the
+    whole batch (three extra actor passes over them)."""
     gamma: float = 0.95
     """Discount factor used by :meth:`PPOUpdater.advantages`."""
     lam: float = 0.95
@@ -145,6 +152,11 @@ class PPOBatch:
     critic_input: torch.Tensor | None = None
     """The critic's observations already passed through its ``normalise``; the same tensor object as
     ``actor_input`` when both networks take the same input."""
+    interior: torch.Tensor | None = None
+    """``(S,)`` flat indices of the samples whose previous and next steps (``b - env_stride``,
+    ``b + env_stride``) are in the same episode (:func:`pushstep.learn.smoothness.interior_steps`)."""
+    env_stride: int = 0
+    """Number of envs ``N``: sample ``b``'s next step is ``b + N``."""
 
 
 class PPOUpdater:
@@ -168,6 +180,8 @@ class PPOUpdater:
     ) -> None:
         torch.set_flush_denormal(True)
         self.config = config or PPOConfig()
+        if self.config.smoothness_weight < 0:
+            raise ValueError(f"ppo.smoothness_weight must be >= 0, got {self.config.smoothness_weight!r}")
         if self.config.symmetry_weight > 0 and obs_mirror is None:
             raise ValueError("ppo.symmetry_weight > 0 needs the observation mirror")
         self.obs_mirror = obs_mirror
@@ -248,12 +262,18 @@ class PPOUpdater:
             critic_input = critic_input.to(self.critic.input_dtype)
             shared_input = shared_input and actor_input.dtype == critic_input.dtype
         num_samples = batch.obs.shape[0]
+        smoothing = cfg.smoothness_weight > 0 and batch.interior is not None and len(batch.interior) > 0
         totals: dict[str, float] = {}
         num_minibatches = 0
         for _ in range(cfg.epochs):
             epoch_kl, epoch_minibatches = 0.0, 0
             for index in torch.randperm(num_samples).split(cfg.minibatch_size):
                 actor_minibatch = actor_input[index]
+                smooth_input = None
+                if smoothing:
+                    centre = batch.interior[torch.randint(len(batch.interior), (cfg.smoothness_samples,))]
+                    stride = batch.env_stride
+                    smooth_input = actor_input[torch.cat([centre - stride, centre, centre + stride])]
                 stats = self._minibatch_step(
                     actor_minibatch,
                     batch.actions[index],
@@ -263,6 +283,7 @@ class PPOUpdater:
                     target_values[index],
                     None if old_values is None else old_values[index],
                     batch.obs[index[: cfg.symmetry_samples]] if cfg.symmetry_weight > 0 else None,
+                    smooth_input,
                 )
                 for key, value in stats.items():
                     totals[key] = totals.get(key, 0.0) + value
@@ -284,9 +305,11 @@ class PPOUpdater:
         target_values: torch.Tensor,
         old_values: torch.Tensor | None,
         symmetry_obs: torch.Tensor | None,
+        smooth_input: torch.Tensor | None = None,
     ) -> dict[str, float]:
         """One gradient step of actor and critic on normalised inputs; ``symmetry_obs``: the raw observations
-        of the first ``symmetry_samples`` samples (for the mirror, which acts on raw features)."""
+        of the first ``symmetry_samples`` samples (for the mirror, which acts on raw features);
+        ``smooth_input``: normalised inputs of previous, centre and next steps, concatenated in that order."""
         cfg = self.config
         dist = self.actor.distribution_normalised(actor_input)
         logp = dist.log_prob(actions).sum(-1)
@@ -301,6 +324,10 @@ class PPOUpdater:
             assert symmetry_obs is not None
             symmetry = symmetry_loss(self.actor, symmetry_obs, self.obs_mirror, mean=dist.mean[: len(symmetry_obs)])
             actor_loss = actor_loss + cfg.symmetry_weight * symmetry
+        smoothness = None
+        if smooth_input is not None:
+            smoothness = second_difference_loss(*self.actor.distribution_normalised(smooth_input).mean.chunk(3))
+            actor_loss = actor_loss + cfg.smoothness_weight * smoothness
         self.actor_optimizer.zero_grad(set_to_none=True)
         actor_loss.backward()
         nn.utils.clip_grad_norm_(self.actor_params, cfg.max_grad_norm)
@@ -331,6 +358,8 @@ class PPOUpdater:
         }
         if symmetry is not None:
             stats["symmetry_loss"] = symmetry.item()
+        if smoothness is not None:
+            stats["smoothness_loss"] = smoothness.item()
         for head, head_loss in enumerate(value_loss_per_head.tolist()):
             stats[f"value_loss_{head}"] = head_loss
         return stats

@@ -34,6 +34,7 @@ from pushstep.learn.mirror import observation_mirror
 from pushstep.learn.nets import Actor, ActorConfig, CriticConfig, MultiCritic
 from pushstep.learn.observations import HEADING_FEATURES
 from pushstep.learn.ppo import PPOBatch, PPOConfig, PPOUpdater, adam, load_adam_state
+from pushstep.learn.smoothness import interior_steps
 from pushstep.learn.normalizer import batch_moments
 from pushstep.learn.reference_states import (ReferenceStates, clip_heading_reference, clip_states, reference_states,
                                              yaw_of_quat)
@@ -47,12 +48,13 @@ RESUME_MAY_CHANGE = ("total_samples", "checkpoint_minutes", "probe_every_iters",
                      "overlap_update", "actor.bf16_input_layer", "critic.bf16_input_layer", "actor.bf16_hidden_layers",
                      "critic.bf16_hidden_layers", "env.heading_limit_deg", "env.heading_offset_probability",
                      "env.heading_offset_deg", "env.reference_turn_share",
-                     "env.rewards.heading_progress_weight", "env.rewards.foot_slide_scale_m", "actor.min_std")
+                     "env.rewards.heading_progress_weight", "env.rewards.foot_slide_scale_m", "actor.min_std",
+                     "ppo.smoothness_weight", "ppo.smoothness_samples")
 """Config keys a resumed run may change (the budget, bookkeeping, the arithmetic precision of the hidden
 layers, the discriminator's learning rate, which is the knob for a discriminator that wins too fast, and the
 heading limit, start-heading offsets, the turning clips' share of reference starts, the heading shaping and
-the foot-sliding scale, which a fine-tuning run adds or tightens in steps, and the floor of the exploration
-std); any other change is refused. A dotted key names a field of a section."""
+the foot-sliding scale, which a fine-tuning run adds or tightens in steps, the floor of the exploration
+std and the action-smoothness regulariser); any other change is refused. A dotted key names a field of a section."""
 
 
 @dataclass(frozen=True)
@@ -474,7 +476,8 @@ class Trainer:
         adv, ret = self.ppo.advantages(rew_t, values, torch.from_numpy(ro.fell), torch.from_numpy(ro.cut), at_timeout)
         stats = self.ppo.update(PPOBatch(obs=flat_obs, actions=act_t, logp=logp, advantages=adv.reshape(steps * n, -1),
                                          returns=ret.reshape(steps * n, -1), actor_input=actor_input,
-                                         critic_input=critic_input))
+                                         critic_input=critic_input, env_stride=n,
+                                         interior=torch.from_numpy(interior_steps(ro.fell | ro.cut))))
         disc_stats = self._update_disc(fake_t)
         update_s = time.perf_counter() - u0
 
@@ -598,6 +601,13 @@ def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = Fals
                          "env.rewards.heading_progress_weight shapes r_heading")
 
     from pushstep.io.atomic import atomic_write, write_json
+    from pushstep.learn.nets import cpu_has_native_bf16
+
+    bf16 = [f"{section}.{flag}" for section in ("actor", "critic") for flag in ("bf16_input_layer", "bf16_hidden_layers")
+            if getattr(getattr(config, section), flag)]
+    if bf16 and not cpu_has_native_bf16():
+        print(f"note: {', '.join(bf16)} on a CPU without native bfloat16: these products run several times slower "
+              "than in float32; set them to false (a resume may)", flush=True)
 
     out = Path(out_dir)
     ckpt_path = out / CHECKPOINT_NAME
