@@ -154,3 +154,13 @@ def test_ship_makes_a_run_policy_loadable_with_config_and_curve(tmp_path):
     assert (shipped / "pretrain_curve.png").stat().st_size > 1000
     assert callable(load_controller(shipped / "pretrain.pt"))
     assert main(["train", "ship", str(tmp_path / "nothing"), "--out", str(shipped)]) == 2
+
+
+def test_smoothness_weight_reaches_the_update_of_a_training_iteration():
+    from pushstep.learn.train import Trainer
+
+    base = smoke()
+    trainer = Trainer(replace(base, ppo=replace(base.ppo, smoothness_weight=0.1)))
+    stats = trainer.iteration()
+    assert stats["ppo/smoothness_loss"] > 0
+    assert "ppo/smoothness_loss" not in Trainer(base).iteration()

@@ -477,7 +477,8 @@ class Trainer:
         stats = self.ppo.update(PPOBatch(obs=flat_obs, actions=act_t, logp=logp, advantages=adv.reshape(steps * n, -1),
                                          returns=ret.reshape(steps * n, -1), actor_input=actor_input,
                                          critic_input=critic_input, env_stride=n,
-                                         interior=torch.from_numpy(interior_steps(ro.fell | ro.cut))))
+                                         interior=torch.from_numpy(interior_steps(ro.fell | ro.cut))
+                                         if cfg.ppo.smoothness_weight > 0 else None))
         disc_stats = self._update_disc(fake_t)
         update_s = time.perf_counter() - u0
 
