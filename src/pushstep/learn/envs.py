@@ -22,7 +22,8 @@ from pushstep.learn.features import observation_and_windows, pose_windows
 from pushstep.learn.observations import HEADING_FEATURES, LINK_FEATURES, heading_features, observation, yaw_of
 from pushstep.learn.reference_states import ReferenceStates
 from pushstep.physics.contacts import contact_table
-from pushstep.physics.measures import FALL_HEAD_HEIGHT_M, body_velocities, centre_of_pressure, kinetic_energy
+from pushstep.physics.measures import (FALL_HEAD_HEIGHT_M, body_velocities, centre_of_pressure, foot_sliding_increment,
+                                       kinetic_energy)
 from pushstep.world.layouts import Layout
 from pushstep.world.props import Props, wall_ahead
 from pushstep.world.push import PushSchedule
@@ -451,7 +452,7 @@ class PushRecoveryEnv:
         bos = R.support_centre(s["sole_centres"], s["foot_contact"])
         balance = R.r_balance(s["com"], R.com_target(bos, self.rest_height), s["cop"], R.cop_target(
             s["com"], self.mass * s["com_vel"], s["ang_mom"], s["fz"], self.mass, rc), s["cop_valid"])
-        sliding = _sliding(self.prev_feet, s["foot_pos"], s["foot_contact"], self.prev_contact)
+        sliding = foot_sliding_increment(self.prev_feet, s["foot_pos"], self.prev_contact, s["foot_contact"])
         internal = R.internal_kinetic_energy(s["kinetic_energy"], self.mass, s["com_vel"])
         # self.state is the state this step started from (for agents reset last step: their fresh start)
         quality = R.r_quality(sliding, s["heading"], self.heading0, internal, rc, self.state["heading"])
@@ -542,11 +543,6 @@ def _copy(value):
     if isinstance(value, dict):
         return {k: _copy(v) for k, v in value.items()}
     return value
-
-
-def _sliding(prev_feet: np.ndarray, feet: np.ndarray, contact: np.ndarray, prev_contact: np.ndarray) -> np.ndarray:
-    travel = np.linalg.norm(feet[..., :2] - prev_feet[..., :2], axis=-1)
-    return np.sum(travel * (contact & prev_contact), axis=-1)
 
 
 def _rest_com_height() -> float:
