@@ -58,6 +58,23 @@ def test_push_at_back_site_changes_angular_momentum_by_its_moment():
     assert expected[1] > 0  # a push from behind above the CoM pitches the body forward (+y)
 
 
+@pytest.mark.parametrize("condim", [4, 6])
+def test_a_stance_on_torsional_or_rolling_friction_still_carries_its_weight(condim):
+    """The contact table decodes every pyramid size: with torsional (4) or rolling (6) friction on the feet
+    the standing body's contacts still carry its weight, no more, with the CoP under the CoM."""
+    scene = build_scene(single())
+    feet = [scene.model.geom(f"a0/{side}_foot").id for side in ("left", "right")]
+    scene.model.geom_condim[feet] = condim
+    sim = Simulation(scene)
+    sim.reset()
+    for _ in range(45):
+        sim.control_step()
+    m = sim.measure()
+    assert {int(d) for d in scene.data.contact.dim[: scene.data.ncon]} == {condim}
+    assert m.vertical_ground_force[0] == pytest.approx(scene.skeleton.mass * 9.81, rel=0.01)
+    assert np.linalg.norm(m.cop[0, :2] - m.com[0, :2]) < 0.01
+
+
 def test_static_stance_cop_under_com_and_inside_base_of_support():
     scene = build_scene(single())
     sim = Simulation(scene)

@@ -1,9 +1,10 @@
 """Contacts of a scene, as vectorised tables, and a log of inter-agent contact events.
 
 Forces are decoded from MuJoCo's pyramidal friction cones without a Python loop over contacts:
-for a condim-3 contact with pyramid edge forces e_0..e_3, the normal force is sum(e) and the
-tangential forces are mu_i (e_2i - e_2i+1). The force in the table is the one geom 1 exerts on
-geom 2 (MuJoCo's contact normal points from geom 1 to geom 2). Scenes use condim 1 or 3 only.
+for a condim-c contact (c = 3, 4 or 6) with pyramid edge forces e_0..e_{2c-3}, the normal force is
+sum(e) and the tangential forces are mu_i (e_2i - e_2i+1), i = 0, 1 (the further pairs are torsional
+and rolling friction, torques that the table leaves out). The force in the table is the one geom 1
+exerts on geom 2 (MuJoCo's contact normal points from geom 1 to geom 2).
 """
 from __future__ import annotations
 
@@ -59,10 +60,12 @@ def contact_table(scene: "Scene") -> ContactTable:
     if n:
         safe = np.where(active, address, 0)
         single = dim == 1
-        edges = np.where(single[:, None], 0, np.arange(4)[None, :])
-        # condim-1 rows read their one force into column 0 and zeros elsewhere.
-        edge_force = efc[safe[:, None] + edges] * (~single[:, None] | (edges == 0))
-        local[:, 0] = np.where(single, efc[safe], edge_force.sum(axis=1))
+        rows = np.where(single, 1, 2 * (dim - 1))  # efc rows of each contact's pyramid
+        edges = np.arange(max(int(rows.max()), 4))[None, :]
+        # Each contact reads its own rows (condim 1: its one normal force) and zeros past them.
+        inside = edges < rows[:, None]
+        edge_force = efc[safe[:, None] + np.where(inside, edges, 0)] * inside
+        local[:, 0] = edge_force.sum(axis=1)
         local[:, 1] = np.where(single, 0.0, friction[:, 0] * (edge_force[:, 0] - edge_force[:, 1]))
         local[:, 2] = np.where(single, 0.0, friction[:, 1] * (edge_force[:, 2] - edge_force[:, 3]))
         local[~active] = 0.0
