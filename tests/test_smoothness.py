@@ -4,7 +4,7 @@ import torch
 
 from pushstep.learn.nets import Actor, ActorConfig, CriticConfig, MultiCritic
 from pushstep.learn.ppo import PPOBatch, PPOConfig, PPOUpdater
-from pushstep.learn.smoothness import interior_steps, second_difference_loss
+from pushstep.learn.smoothness import interior_steps, quiet_steps, second_difference_loss
 
 torch.set_num_threads(1)
 
@@ -16,6 +16,17 @@ def test_interior_steps_skip_episode_ends_and_the_batch_edges():
     assert interior_steps(np.zeros((2, 3), dtype=bool)).size == 0
     with pytest.raises(ValueError, match="ends"):
         interior_steps(np.zeros(4, dtype=bool))
+
+
+def test_quiet_steps_keep_the_interior_samples_of_agents_standing_still():
+    interior = np.array([2, 3, 4, 5])  # flat t * 2 + i over T = 4 steps, N = 2 envs
+    speed = np.array([[0.0, 0.0], [0.05, 0.3], [0.02, 0.01], [0.0, 0.0]])
+    both_feet = np.array([[True, True], [True, True], [True, False], [True, True]])
+    # (1, 0) still; (1, 1) walking; (2, 0) still; (2, 1) on one foot
+    assert quiet_steps(interior, speed, both_feet, 0.1).tolist() == [2, 4]
+    assert quiet_steps(interior, speed, both_feet, 1.0).tolist() == [2, 3, 4]
+    with pytest.raises(ValueError, match="max_speed"):
+        quiet_steps(interior, speed, both_feet, 0.0)
 
 
 def test_second_difference_is_zero_on_a_ramp_and_largest_on_alternation():
@@ -65,3 +76,5 @@ def test_smoothness_weight_damps_an_actor_that_follows_a_fast_oscillation():
     assert stats["smoothness_loss"] > 0
     with pytest.raises(ValueError, match="smoothness_weight"):
         PPOUpdater(actor, critic, [1.0], PPOConfig(smoothness_weight=-1.0))
+    with pytest.raises(ValueError, match="smoothness_still_speed"):
+        PPOUpdater(actor, critic, [1.0], PPOConfig(smoothness_still_speed=float("nan")))

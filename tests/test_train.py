@@ -164,3 +164,17 @@ def test_smoothness_weight_reaches_the_update_of_a_training_iteration():
     stats = trainer.iteration()
     assert stats["ppo/smoothness_loss"] > 0
     assert "ppo/smoothness_loss" not in Trainer(base).iteration()
+
+
+def test_the_still_stance_smoothness_draws_only_from_agents_standing_still():
+    from pushstep.learn.train import Trainer
+
+    base = smoke()
+    trainer = Trainer(replace(base, ppo=replace(base.ppo, smoothness_weight=0.1, smoothness_still_speed=0.1)))
+    ro = trainer._collect(trainer.actor)
+    picked = trainer._smoothness_samples(ro).numpy()
+    speed, both = ro.com_speed.reshape(-1), ro.double_support.reshape(-1)
+    assert (speed[picked] < 0.1).all() and both[picked].all()
+    everywhere = Trainer(replace(base, ppo=replace(base.ppo, smoothness_weight=0.1)))._smoothness_samples(ro).numpy()
+    assert set(picked) <= set(everywhere) and len(picked) < len(everywhere)
+    assert 0 < trainer.iteration()["ppo/smoothness_pool_fraction"] < 1

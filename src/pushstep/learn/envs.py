@@ -397,8 +397,8 @@ class PushRecoveryEnv:
         ``terminated``: the agent fell, or turned past ``heading_limit_deg``. ``info``: ``disc_windows`` (N, 5,
         F) of the step just taken (before any reset), ``final_obs`` (N, obs_dim) the observation before the
         reset (meaningful where truncated), and per-agent measures (``com``, ``com_velocity``,
-        ``kinetic_energy``, ``sliding_m``, ``heading_dev``, ``fallen``, ``turned``: past the heading limit
-        while still standing)."""
+        ``kinetic_energy``, ``sliding_m``, ``heading_dev``, ``foot_contact`` (N, 2), ``fallen``, ``turned``:
+        past the heading limit while still standing)."""
         actions = np.asarray(actions, dtype=float)
         if actions.shape != (self.n, self.act_dim) or not np.isfinite(actions).all():
             raise ValueError(f"step: actions must be finite, of shape ({self.n}, {self.act_dim}); got shape "
@@ -460,7 +460,7 @@ class PushRecoveryEnv:
         heading_dev = np.abs(np.angle(np.exp(1j * (s["heading"] - self.heading0))))
         measures = {"com": s["com"] - np.c_[self.origin, np.zeros(self.n)], "com_velocity": s["com_vel"],
                     "kinetic_energy": s["kinetic_energy"], "sliding_m": sliding, "heading_dev": heading_dev,
-                    "fallen": fallen, "balance": balance, "quality": quality}
+                    "fallen": fallen, "balance": balance, "quality": quality, "foot_contact": s["foot_contact"]}
         return np.stack([balance, quality], axis=1).astype(np.float32), measures
 
     # ----- curriculum --------------------------------------------------------------------------

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -123,6 +124,9 @@ class PPOConfig:
     smoothness_samples: int = 256
     """Each minibatch step estimates the smoothness loss on this many interior samples drawn at random from the
     whole batch (three extra actor passes over them)."""
+    smoothness_still_speed: float = 0.0
+    """> 0: the smoothness loss only on samples of agents standing still, both feet down and the horizontal CoM
+    speed below this (m/s; :func:`pushstep.learn.smoothness.quiet_steps`); 0 = on every interior sample."""
     gamma: float = 0.95
     """Discount factor used by :meth:`PPOUpdater.advantages`."""
     lam: float = 0.95
@@ -182,6 +186,8 @@ class PPOUpdater:
         self.config = config or PPOConfig()
         if self.config.smoothness_weight < 0:
             raise ValueError(f"ppo.smoothness_weight must be >= 0, got {self.config.smoothness_weight!r}")
+        if not (self.config.smoothness_still_speed >= 0 and math.isfinite(self.config.smoothness_still_speed)):
+            raise ValueError(f"ppo.smoothness_still_speed must be >= 0, got {self.config.smoothness_still_speed!r}")
         if self.config.symmetry_weight > 0 and obs_mirror is None:
             raise ValueError("ppo.symmetry_weight > 0 needs the observation mirror")
         self.obs_mirror = obs_mirror

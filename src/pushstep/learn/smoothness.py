@@ -38,6 +38,19 @@ def interior_steps(ends: np.ndarray) -> np.ndarray:
     return np.flatnonzero(interior)
 
 
+def quiet_steps(interior: np.ndarray, com_speed: np.ndarray, double_support: np.ndarray,
+                max_speed: float) -> np.ndarray:
+    """The ``interior`` flat indices (as from :func:`interior_steps`) at which the agent stood still: both feet
+    on the ground and its horizontal CoM speed below ``max_speed`` (m/s). ``com_speed`` and ``double_support``
+    are ``(T, N)``, flattened the same way. The jitter lives there; a penalty kept off the push responses
+    leaves their fast corrections alone (the 0.03-0.3 weights on every sample cost 8 points of survival)."""
+    if not (np.isfinite(max_speed) and max_speed > 0):
+        raise ValueError(f"max_speed must be positive, got {max_speed!r}")
+    still = (np.asarray(com_speed) < max_speed) & np.asarray(double_support, dtype=bool)
+    interior = np.asarray(interior, dtype=np.int64)
+    return interior[still.reshape(-1)[interior]]
+
+
 def second_difference_loss(mean_prev: torch.Tensor, mean: torch.Tensor, mean_next: torch.Tensor,
                            eps: float = 0.01) -> torch.Tensor:
     """Norm of the second difference of the mean actions (over action dimensions), ``sqrt(|d|^2 + eps^2) - eps``

@@ -34,7 +34,7 @@ from pushstep.learn.mirror import observation_mirror
 from pushstep.learn.nets import Actor, ActorConfig, CriticConfig, MultiCritic
 from pushstep.learn.observations import HEADING_FEATURES
 from pushstep.learn.ppo import PPOBatch, PPOConfig, PPOUpdater, adam, load_adam_state
-from pushstep.learn.smoothness import interior_steps
+from pushstep.learn.smoothness import interior_steps, quiet_steps
 from pushstep.learn.normalizer import batch_moments
 from pushstep.learn.reference_states import (ReferenceStates, clip_heading_reference, clip_states, reference_states,
                                              yaw_of_quat)
@@ -49,7 +49,7 @@ RESUME_MAY_CHANGE = ("total_samples", "checkpoint_minutes", "probe_every_iters",
                      "critic.bf16_hidden_layers", "env.heading_limit_deg", "env.heading_offset_probability",
                      "env.heading_offset_deg", "env.reference_turn_share",
                      "env.rewards.heading_progress_weight", "env.rewards.foot_slide_scale_m", "actor.min_std",
-                     "ppo.smoothness_weight", "ppo.smoothness_samples")
+                     "ppo.smoothness_weight", "ppo.smoothness_samples", "ppo.smoothness_still_speed")
 """Config keys a resumed run may change (the budget, bookkeeping, the arithmetic precision of the hidden
 layers, the discriminator's learning rate, which is the knob for a discriminator that wins too fast, and the
 heading limit, start-heading offsets, the turning clips' share of reference starts, the heading shaping and
@@ -273,6 +273,10 @@ class Rollout:
     """Curriculum maximum force after the collection."""
     turned: int = 0
     """Episodes ended by the heading limit (standing, but turned too far) during the collection."""
+    com_speed: np.ndarray | None = None
+    """(T, N) horizontal CoM speed after each step, m/s (None in checkpoints older than session 15)."""
+    double_support: np.ndarray | None = None
+    """(T, N) both feet on the ground after each step."""
 
 
 class Trainer:
@@ -417,7 +421,8 @@ class Trainer:
         ro = Rollout(obs=np.empty((steps + 1, n, env.obs_dim), np.float32),
                      actions=np.empty((steps, n, env.act_dim), np.float32),
                      rewards=np.zeros((steps, n, len(COLUMNS)), np.float32), fell=np.zeros((steps, n), bool),
-                     cut=np.zeros((steps, n), bool), fake=np.empty((steps, n) + self.real.shape[1:], np.float32))
+                     cut=np.zeros((steps, n), bool), fake=np.empty((steps, n) + self.real.shape[1:], np.float32),
+                     com_speed=np.empty((steps, n), np.float32), double_support=np.empty((steps, n), bool))
         for t in range(steps):
             ro.obs[t] = self.obs
             with torch.no_grad():
@@ -429,6 +434,8 @@ class Trainer:
             ro.physics_s += time.perf_counter() - p0
             ro.rewards[t, :, 1:] = r
             ro.fake[t] = info["disc_windows"]
+            ro.com_speed[t] = np.hypot(info["com_velocity"][:, 0], info["com_velocity"][:, 1])
+            ro.double_support[t] = info["foot_contact"].all(axis=1)
             ro.turned += int(info["turned"].sum())
             if ro.cut[t].any():
                 ids = np.flatnonzero(ro.cut[t])
@@ -438,6 +445,16 @@ class Trainer:
         ro.force_max = env.force_max
         ro.collect_s = time.perf_counter() - t0
         return ro
+
+    def _smoothness_samples(self, ro: Rollout) -> torch.Tensor | None:
+        """Flat indices the smoothness loss may draw from (None: the loss is off)."""
+        ppo = self.config.ppo
+        if ppo.smoothness_weight <= 0:
+            return None
+        interior = interior_steps(ro.fell | ro.cut)
+        if ppo.smoothness_still_speed > 0 and ro.com_speed is not None:
+            interior = quiet_steps(interior, ro.com_speed, ro.double_support, ppo.smoothness_still_speed)
+        return torch.from_numpy(interior)
 
     def _learn(self, ro: Rollout) -> dict[str, float]:
         cfg = self.config
@@ -474,11 +491,12 @@ class Trainer:
             critic_input = actor_input if same else critic_input[: steps * n]
             logp = self.actor.distribution_normalised(actor_input).log_prob(act_t).sum(-1)
         adv, ret = self.ppo.advantages(rew_t, values, torch.from_numpy(ro.fell), torch.from_numpy(ro.cut), at_timeout)
+        smooth_pool = self._smoothness_samples(ro)
         stats = self.ppo.update(PPOBatch(obs=flat_obs, actions=act_t, logp=logp, advantages=adv.reshape(steps * n, -1),
                                          returns=ret.reshape(steps * n, -1), actor_input=actor_input,
-                                         critic_input=critic_input, env_stride=n,
-                                         interior=torch.from_numpy(interior_steps(ro.fell | ro.cut))
-                                         if cfg.ppo.smoothness_weight > 0 else None))
+                                         critic_input=critic_input, env_stride=n, interior=smooth_pool))
+        if smooth_pool is not None:
+            stats["smoothness_pool_fraction"] = len(smooth_pool) / (steps * n)
         disc_stats = self._update_disc(fake_t)
         update_s = time.perf_counter() - u0
 
