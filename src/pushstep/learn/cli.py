@@ -81,7 +81,45 @@ def add_eval_parser(subparsers) -> argparse.ArgumentParser:
     back.add_argument("--seed", type=int, default=0)
     back.add_argument("--json", required=True, help="results file")
     back.set_defaults(func=_eval_turnback)
+    summary = sub.add_parser("summary", help="pool one policy's `eval pretrain` results over seeds (Wilson interval)")
+    summary.add_argument("results", nargs="+", help="`eval pretrain --json` files, one per seed")
+    summary.add_argument("--target", type=float, default=0.95, help="success_rate_le_200N to clear")
+    summary.add_argument("--json", default=None, help="results file")
+    summary.set_defaults(func=_eval_summary)
     return ev
+
+
+def _eval_summary(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from pushstep.experiments.eval_summary import summarise
+    from pushstep.io.atomic import write_json
+
+    results = []
+    for name in args.results:
+        path = Path(name)
+        if not path.is_file():
+            raise ValueError(f"summary: {path} does not exist")
+        try:
+            results.append(json.loads(path.read_text()))
+        except json.JSONDecodeError as error:
+            raise ValueError(f"summary: {path} is not JSON ({error.msg}, line {error.lineno})")
+        if not isinstance(results[-1], dict):
+            raise ValueError(f"summary: {path} is not an `eval pretrain` result")
+    summary = summarise(results, target=args.target)
+    if args.json:
+        write_json(args.json, summary)
+    low, high = summary["success_ci95"]
+    per_seed = summary["success_rate_le_200N_by_seed"]
+    print(f"seeds {len(summary['seeds'])}, trials_le_200N {summary['trials_le_200N']}: success_rate_le_200N "
+          f"{summary['success_rate_le_200N']:.4f} (95% {low:.3f}-{high:.3f}; seeds {per_seed['min']:.3f}-"
+          f"{per_seed['max']:.3f}), clears {summary['target']:g}: {summary['clears_target']} "
+          f"(at 95%: {summary['clears_target_ci95']})")
+    for key, unit in (("max_push_N", "N"), ("heading_dev_deg", "deg"), ("foot_sliding_cm", "cm")):
+        spread = summary[key]
+        print(f"{key}: {spread['mean']:.1f} {unit} ({spread['min']:.1f}-{spread['max']:.1f})")
+    return 0
 
 
 def _eval_turnback(args: argparse.Namespace) -> int:

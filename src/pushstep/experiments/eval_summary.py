@@ -1,0 +1,98 @@
+"""Pooling of one policy's ``pushstep eval pretrain`` results over several seeds.
+
+One seed's grid has 64 trials of at most 200 N, so one seed's ``success_rate_le_200N`` moves in steps of 1/64 and
+two seeds of the same policy often differ by 0.03-0.06. Whether a policy clears 0.95 is a question about the pooled
+trials of many seeds; this module pools them (each seed's rate weighted by its trial count) and gives the Wilson
+score interval of the pooled rate, so a ship decision can say how sure it is.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+REQUIRED_KEYS = ("trials", "success_by_force", "max_push_N", "heading_dev_deg", "foot_sliding_cm",
+                 "samples_trained", "seed")
+LIMIT_N = 200.0
+
+
+def wilson_interval(successes: float, trials: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a binomial rate (default 95%); (0, 1) for no trials."""
+    if trials <= 0:
+        return 0.0, 1.0
+    p = successes / trials
+    denominator = 1.0 + z * z / trials
+    centre = (p + z * z / (2 * trials)) / denominator
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def _counts_le_200N(result: dict[str, Any]) -> tuple[float, int]:
+    """(successes, trials) among the pushes of at most 200 N; the grid gives every force the same count."""
+    by_force = {float(force): float(rate) for force, rate in result["success_by_force"].items()}
+    per_force = result["trials"] / len(by_force)
+    if abs(per_force - round(per_force)) > 1e-9:
+        raise ValueError(f"summary: seed {result['seed']}: trials {result['trials']} do not split evenly over "
+                         f"{len(by_force)} forces")
+    kept = [rate for force, rate in by_force.items() if force <= LIMIT_N]
+    return sum(kept) * round(per_force), len(kept) * round(per_force)
+
+
+def _spread(values: Sequence[float]) -> dict[str, float]:
+    array = np.asarray(values, float)
+    return {"mean": float(array.mean()), "min": float(array.min()), "max": float(array.max())}
+
+
+def summarise(results: Sequence[dict[str, Any]], target: float = 0.95) -> dict[str, Any]:
+    """Pool per-seed eval results of one policy.
+
+    Returns ``success_rate_le_200N`` (pooled over every trial of at most 200 N), its 95% Wilson interval
+    ``success_ci95``, ``clears_target`` (the pooled rate is at least ``target``) and ``clears_target_ci95`` (so is
+    the interval's lower end), per-seed spreads of
+    the success rate, ``max_push_N``, ``heading_dev_deg`` and ``foot_sliding_cm``, the pooled ``success_by_force``
+    and the seeds. Raises ``ValueError`` on an empty list, a result without the eval keys, a repeated seed, or
+    results of different policies (different ``samples_trained``).
+    """
+    if not 0.0 <= target <= 1.0:
+        raise ValueError(f"summary: target must be a rate in [0, 1], got {target}")
+    if not results:
+        raise ValueError("summary: no results given")
+    for index, result in enumerate(results):
+        missing = [key for key in REQUIRED_KEYS if key not in result]
+        if missing:
+            raise ValueError(f"summary: result {index} is not an `eval pretrain` result (no {missing[0]!r})")
+    seeds = [int(r["seed"]) for r in results]
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"summary: seed repeated in {sorted(seeds)}")
+    samples = {int(r["samples_trained"]) for r in results}
+    if len(samples) != 1:
+        raise ValueError(f"summary: results of different policies (samples_trained {sorted(samples)})")
+    counts = [_counts_le_200N(r) for r in results]
+    successes = sum(s for s, _ in counts)
+    trials = sum(n for _, n in counts)
+    if trials == 0:
+        raise ValueError("summary: no trial of at most 200 N")
+    low, high = wilson_interval(successes, trials)
+    forces = sorted({float(f) for r in results for f in r["success_by_force"]})
+    pooled_by_force = {}
+    for force in forces:
+        rates = [(float(r["success_by_force"][k]), r["trials"] / len(r["success_by_force"]))
+                 for r in results for k in r["success_by_force"] if float(k) == force]
+        pooled_by_force[f"{force:g}"] = sum(rate * n for rate, n in rates) / sum(n for _, n in rates)
+    return {
+        "samples_trained": samples.pop(),
+        "seeds": seeds,
+        "trials_le_200N": trials,
+        "success_rate_le_200N": successes / trials,
+        "success_ci95": [low, high],
+        "target": target,
+        "clears_target": successes / trials >= target,
+        "clears_target_ci95": low >= target,
+        "success_rate_le_200N_by_seed": _spread([s / n for s, n in counts]),
+        "max_push_N": _spread([r["max_push_N"] for r in results]),
+        "heading_dev_deg": _spread([r["heading_dev_deg"] for r in results]),
+        "foot_sliding_cm": _spread([r["foot_sliding_cm"] for r in results]),
+        "success_by_force": pooled_by_force,
+    }
