@@ -70,3 +70,10 @@ def test_cli_writes_summary_and_rejects_missing_file(tmp_path, capsys):
     assert json.loads(out.read_text())["success_rate_le_200N"] == pytest.approx(62 / 64)
     assert main(["eval", "summary", str(tmp_path / "missing.json")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_refuses_a_grid_without_forces():
+    result = _result(1, [1] * 5)
+    result["success_by_force"] = {}
+    with pytest.raises(ValueError, match="split evenly"):
+        summarise([result])

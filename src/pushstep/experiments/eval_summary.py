@@ -29,15 +29,14 @@ def wilson_interval(successes: float, trials: int, z: float = 1.96) -> tuple[flo
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-def _counts_le_200N(result: dict[str, Any]) -> tuple[float, int]:
-    """(successes, trials) among the pushes of at most 200 N; the grid gives every force the same count."""
+def _counts_by_force(result: dict[str, Any]) -> dict[float, tuple[float, int]]:
+    """{force: (successes, trials)} of one seed's grid, which gives every force the same number of trials."""
     by_force = {float(force): float(rate) for force, rate in result["success_by_force"].items()}
-    per_force = result["trials"] / len(by_force)
-    if abs(per_force - round(per_force)) > 1e-9:
+    per_force = result["trials"] / len(by_force) if by_force else 0.0
+    if per_force <= 0 or abs(per_force - round(per_force)) > 1e-9:
         raise ValueError(f"summary: seed {result['seed']}: trials {result['trials']} do not split evenly over "
                          f"{len(by_force)} forces")
-    kept = [rate for force, rate in by_force.items() if force <= LIMIT_N]
-    return sum(kept) * round(per_force), len(kept) * round(per_force)
+    return {force: (rate * round(per_force), round(per_force)) for force, rate in by_force.items()}
 
 
 def _spread(values: Sequence[float]) -> dict[str, float]:
@@ -50,9 +49,9 @@ def summarise(results: Sequence[dict[str, Any]], target: float = 0.95) -> dict[s
 
     Returns ``success_rate_le_200N`` (pooled over every trial of at most 200 N), its 95% Wilson interval
     ``success_ci95``, ``clears_target`` (the pooled rate is at least ``target``) and ``clears_target_ci95`` (so is
-    the interval's lower end), per-seed spreads of
-    the success rate, ``max_push_N``, ``heading_dev_deg`` and ``foot_sliding_cm``, the pooled ``success_by_force``
-    and the seeds. Raises ``ValueError`` on an empty list, a result without the eval keys, a repeated seed, or
+    the interval's lower end), per-seed spreads of the success rate, ``max_push_N``, ``heading_dev_deg`` and
+    ``foot_sliding_cm``, the pooled ``success_by_force`` and the seeds. Raises ``ValueError`` on an empty list, a
+    result without the eval keys, a grid whose trials do not split evenly over its forces, a repeated seed, or
     results of different policies (different ``samples_trained``).
     """
     if not 0.0 <= target <= 1.0:
@@ -69,18 +68,18 @@ def summarise(results: Sequence[dict[str, Any]], target: float = 0.95) -> dict[s
     samples = {int(r["samples_trained"]) for r in results}
     if len(samples) != 1:
         raise ValueError(f"summary: results of different policies (samples_trained {sorted(samples)})")
-    counts = [_counts_le_200N(r) for r in results]
+    by_force = [_counts_by_force(r) for r in results]
+    counts = [(sum(s for f, (s, _) in c.items() if f <= LIMIT_N), sum(n for f, (_, n) in c.items() if f <= LIMIT_N))
+              for c in by_force]
     successes = sum(s for s, _ in counts)
     trials = sum(n for _, n in counts)
     if trials == 0:
         raise ValueError("summary: no trial of at most 200 N")
     low, high = wilson_interval(successes, trials)
-    forces = sorted({float(f) for r in results for f in r["success_by_force"]})
     pooled_by_force = {}
-    for force in forces:
-        rates = [(float(r["success_by_force"][k]), r["trials"] / len(r["success_by_force"]))
-                 for r in results for k in r["success_by_force"] if float(k) == force]
-        pooled_by_force[f"{force:g}"] = sum(rate * n for rate, n in rates) / sum(n for _, n in rates)
+    for force in sorted({f for c in by_force for f in c}):
+        pooled = [c[force] for c in by_force if force in c]
+        pooled_by_force[f"{force:g}"] = sum(s for s, _ in pooled) / sum(n for _, n in pooled)
     return {
         "samples_trained": samples.pop(),
         "seeds": seeds,
