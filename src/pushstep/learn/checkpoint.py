@@ -37,3 +37,23 @@ def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
     if not path.is_file():
         raise ValueError(f"checkpoint: {path} does not exist")
     return torch.load(path, map_location="cpu", weights_only=False)
+
+
+class CheckpointClock:
+    """The loop side of a run's checkpoints: ``tick()`` after every iteration saves (``save()``) once
+    ``minutes`` have passed since the last save, and says whether a test's ``stop_after`` iterations are done
+    (the process then ends as if killed right after a checkpoint)."""
+
+    def __init__(self, minutes: float, save, stop_after: int | None = None):
+        import time
+
+        self._now = time.monotonic
+        self.minutes, self.save, self.stop_after = minutes, save, stop_after
+        self.last, self.ran = self._now(), 0
+
+    def tick(self) -> bool:
+        self.ran += 1
+        if self._now() - self.last >= 60.0 * self.minutes:
+            self.save()
+            self.last = self._now()
+        return self.stop_after is not None and self.ran >= self.stop_after

@@ -14,7 +14,15 @@ from collections.abc import Callable
 def _train_pretrain(args: argparse.Namespace) -> int:
     from pushstep.learn.train import load_config, train_pretrain
 
-    train_pretrain(load_config(args.config), args.out, resume=args.resume, init_from=args.init_from)
+    train_pretrain(load_config(args.config), args.out, resume=args.resume, init_from=args.init_from,
+                   actor_from=args.actor_from)
+    return 0
+
+
+def _train_distill(args: argparse.Namespace) -> int:
+    from pushstep.learn.distill import distill, load_distill_config
+
+    distill(load_distill_config(args.config), args.teacher, args.out, resume=args.resume)
     return 0
 
 
@@ -27,7 +35,8 @@ def _train_ship(args: argparse.Namespace) -> int:
 
 
 def add_train_parser(subparsers) -> argparse.ArgumentParser:
-    """``train pretrain [--config F] --out RUN_DIR [--resume]`` and ``train ship RUN_DIR [--out DIR]``."""
+    """``train pretrain [--config F] --out RUN_DIR [--resume]``, ``train distill [--teacher P] [--config F] --out
+    RUN_DIR [--resume]`` and ``train ship RUN_DIR [--out DIR]``."""
     train = subparsers.add_parser("train", help="train policies")
     sub = train.add_subparsers(dest="train_command", required=True)
     pre = sub.add_parser("pretrain", help="stage 1: ICCGAN + multi-critic PPO push recovery")
@@ -36,7 +45,18 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     pre.add_argument("--resume", action="store_true", help="continue from RUN_DIR/checkpoint.pt")
     pre.add_argument("--init-from", default=None, metavar="CHECKPOINT",
                      help="start a new run from another run's networks (counters stay cumulative)")
+    pre.add_argument("--actor-from", default=None, metavar="POLICY",
+                     help="with --init-from: take the actor from this policy file (e.g. a distilled one), with a "
+                          "fresh actor optimiser; its own samples and hours are added")
     pre.set_defaults(func=_train_pretrain)
+    dis = sub.add_parser("distill", help="mirror distillation: one actor that answers pushes from both sides as "
+                                         "the teacher does on its better side (DAgger)")
+    dis.add_argument("--teacher", default="policies/pretrain.pt", help="policy.pt or checkpoint.pt to distil "
+                                                                      "(default: policies/pretrain.pt)")
+    dis.add_argument("--config", default=None, help="TOML distill config (default: built-in; see configs/)")
+    dis.add_argument("--out", required=True, help="run directory (checkpoint, policy, TensorBoard, config)")
+    dis.add_argument("--resume", action="store_true", help="continue from RUN_DIR/checkpoint.pt")
+    dis.set_defaults(func=_train_distill)
     ship = sub.add_parser("ship", help="make a run's policy the default (policies/pretrain.pt, config, curve)")
     ship.add_argument("run_dir", help="training run folder (policy.pt, history.json)")
     ship.add_argument("--out", default="policies", help="destination folder (default: policies)")

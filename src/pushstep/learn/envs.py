@@ -362,6 +362,18 @@ class PushRecoveryEnv:
         self.wall_on[ids] = p["wall"]
         self.push_force[ids] = p["force"]
 
+    def push_status(self) -> dict[str, np.ndarray]:
+        """Per agent: ``angle_deg`` of its episode's push (from the layout heading, 0 here), ``force_N``, and
+        ``started``: the push has begun (it may have ended since)."""
+        angle, force, started = [], [], []
+        for part in self.parts:
+            pushes, now = part.sim.pushes, part.sim.scene.data.time
+            angle.append(pushes.angle_deg.copy())
+            force.append(pushes.force_N.copy())
+            started.append((now + 1e-9 >= pushes.onset_s) & (pushes.force_N > 0))
+        return {"angle_deg": np.concatenate(angle), "force_N": np.concatenate(force),
+                "started": np.concatenate(started)}
+
     def retire(self, ids: np.ndarray) -> None:
         """Take global agent ``ids`` out of the physics until their next reset (:meth:`Scene.retire`)."""
         ids = np.asarray(ids, dtype=int)

@@ -26,7 +26,8 @@ import torch
 
 from pushstep.body.skeleton import HUMANOID_XML
 from pushstep.learn.allocator import retain_freed_memory
-from pushstep.learn.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint, set_rng_states
+from pushstep.learn.checkpoint import (CHECKPOINT_NAME, CheckpointClock, load_checkpoint, save_checkpoint,
+                                       set_rng_states)
 from pushstep.learn.discriminator import Discriminator, DiscriminatorConfig
 from pushstep.learn.envs import DISC_FRAMES, OBS_FRAMES, EnvConfig, PushRecoveryEnv
 from pushstep.learn.features import TURN_FEATURES, reference_windows, sway_clips
@@ -176,18 +177,20 @@ def saved_config(values: dict[str, Any]) -> TrainConfig:
     return config_from_dict(values)
 
 
-def load_config(path: str | Path | None) -> TrainConfig:
-    """Read a TOML config; missing keys keep their defaults, unknown keys are an error."""
-    if path is None:
-        return TrainConfig()
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """The tables of a TOML config file (ValueError naming the file if it is missing or malformed)."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"config: {path} does not exist")
     try:
-        values = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"config: {path}: {exc}") from None
-    return config_from_dict(values)
+
+
+def load_config(path: str | Path | None) -> TrainConfig:
+    """Read a TOML config; missing keys keep their defaults, unknown keys are an error."""
+    return TrainConfig() if path is None else config_from_dict(read_toml(path))
 
 
 def config_to_toml(config: Any) -> str:
@@ -348,6 +351,27 @@ class Trainer:
         self.lineage = list(state.get("lineage", [])) + [
             {"path": source, "samples": state["samples"], "wall_s": state["wall_s"], "config_toml": state["config_toml"],
              "humanoid_digest": state.get("humanoid_digest")}]
+
+    def take_actor_from(self, payload: dict[str, Any], source: str) -> None:
+        """After :meth:`init_from`: replace the actor (and its observation normaliser) by a policy file's, with a
+        fresh actor optimiser, e.g. a distilled student that keeps the checkpoint's critic and discriminator.
+        The counters add the samples and hours the policy holds beyond the last run of its lineage (a
+        distillation's own: its teacher's are in the checkpoint's lineage already), or all of them if it has none."""
+        if (payload["obs_dim"], payload["act_dim"]) != (self.env.obs_dim, self.env.act_dim):
+            raise ValueError(f"--actor-from {source}: observation/action sizes differ from this config's")
+        try:
+            self.actor.load_state_dict(payload["actor"])
+        except RuntimeError:
+            raise ValueError(f"--actor-from {source}: actor shape differs from this config's") from None
+        self.ppo.actor_optimizer.load_state_dict(adam(self.ppo.actor_params, self.config.ppo.actor_lr).state_dict())
+        lineage = payload.get("lineage") or []
+        base_samples = lineage[-1]["samples"] if lineage else 0
+        base_wall = lineage[-1]["wall_s"] if lineage else 0.0
+        own_samples, own_wall = payload["samples"] - base_samples, payload["wall_s"] - base_wall
+        self.samples += own_samples
+        self.wall_s += own_wall
+        self.lineage.append({"path": source, "samples": own_samples, "wall_s": own_wall, "role": "actor taken from",
+                             "config_toml": payload.get("distill_config_toml", payload.get("config_toml", ""))})
 
     def _widened(self, state: dict[str, Any], source: str) -> dict[str, Any]:
         """``state`` with its actor and critic grown by the heading features, where the source run did not
@@ -608,7 +632,7 @@ def with_resumable_keys(saved: TrainConfig, config: TrainConfig) -> TrainConfig:
 
 def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = False,
                    stop_after_iterations: int | None = None, progress: bool = True,
-                   init_from: str | Path | None = None) -> dict[str, Any]:
+                   init_from: str | Path | None = None, actor_from: str | Path | None = None) -> dict[str, Any]:
     """Train (or continue) a run in ``out_dir``; returns the final summary. ``stop_after_iterations`` ends the
     process early as if killed right after a checkpoint (for tests). ``init_from``: a checkpoint of another
     run whose networks start this new run (ignored when resuming an existing checkpoint of this run)."""
@@ -652,9 +676,14 @@ def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = Fals
     else:
         if resume:
             print(f"no checkpoint in {out}; starting a new run", flush=True)
+        if actor_from is not None and init_from is None:
+            raise ValueError("--actor-from needs --init-from (the checkpoint whose critic and discriminator it joins)")
         if init_from is not None:
             trainer.init_from(load_checkpoint(init_from), str(init_from))
-            print(f"initialised from {init_from} ({trainer.samples} samples)", flush=True)
+            if actor_from is not None:
+                trainer.take_actor_from(load_checkpoint(actor_from), str(actor_from))
+            print(f"initialised from {init_from}{f' with the actor of {actor_from}' if actor_from else ''} "
+                  f"({trainer.samples} samples)", flush=True)
     atomic_write(out / "config.toml", lambda tmp: Path(tmp).write_text(config_to_toml(config)))
     writer = SummaryWriter(str(out / "tb"), purge_step=trainer.samples if trainer.samples else None)
     if trainer.iteration_count == 0:
@@ -669,8 +698,7 @@ def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = Fals
 
     bar = tqdm(total=config.total_samples, initial=trainer.samples, unit="sample", unit_scale=True,
                disable=not progress, dynamic_ncols=True, mininterval=5.0)
-    last_ckpt = time.monotonic()
-    ran = 0
+    clock = CheckpointClock(config.checkpoint_minutes, checkpoint, stop_after_iterations)
     try:
         while trainer.samples < config.total_samples:
             stats = trainer.iteration()
@@ -689,11 +717,7 @@ def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = Fals
             bar.update(config.samples_per_iter)
             bar.set_postfix(sps=f"{stats['perf/samples_per_s']:.0f}", F=f"{trainer.env.force_max:g}",
                             r=f"{stats['reward/total']:.3f}", refresh=False)
-            ran += 1
-            if time.monotonic() - last_ckpt >= 60.0 * config.checkpoint_minutes:
-                checkpoint()
-                last_ckpt = time.monotonic()
-            if stop_after_iterations is not None and ran >= stop_after_iterations:
+            if clock.tick():
                 break
         checkpoint()
     finally:
