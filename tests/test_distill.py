@@ -97,6 +97,7 @@ def test_a_stopped_distillation_resumes_and_ships(tmp_path, capsys, teacher):
     assert payload["lineage"][-1]["role"] == "distillation teacher"
     assert main(["train", "ship", str(tmp_path / "run"), "--out", str(tmp_path / "policies")]) == 0
     assert (tmp_path / "policies" / "pretrain_curve.png").is_file()
+    assert load_distill_config(tmp_path / "policies" / "pretrain_distill.toml") == replace(cfg, lr=2e-4)
 
 
 def test_bad_distill_input_is_one_line_and_exit_2(tmp_path, teacher):

@@ -2,7 +2,8 @@
 
 Writes into ``policies/`` (or ``--out``): ``pretrain.pt`` (the run's ``policy.pt``), ``pretrain.toml`` (the full
 training config), ``pretrain_history.json`` (the probe-set curve, cumulative over the run's lineage) and
-``pretrain_curve.png`` (that curve against samples). Every file is written to a temporary name and renamed.
+``pretrain_curve.png`` (that curve against samples); for a distilled policy also ``pretrain_distill.toml``
+(:mod:`pushstep.learn.distill`). Every file is written to a temporary name and renamed.
 """
 from __future__ import annotations
 
@@ -63,6 +64,12 @@ def ship_policy(run_dir: str | Path, out_dir: str | Path = "policies") -> dict[s
                "history": out / "pretrain_history.json", "curve": out / "pretrain_curve.png"}
     atomic_write(written["policy"], lambda tmp: shutil.copyfile(policy_path, tmp))
     atomic_write(written["config"], lambda tmp: Path(tmp).write_text(payload["config_toml"]))
+    distilled = out / "pretrain_distill.toml"
+    if "distill_config_toml" in payload:  # a distilled policy: the config of its distillation too
+        atomic_write(distilled, lambda tmp: Path(tmp).write_text(payload["distill_config_toml"]))
+        written["distill_config"] = distilled
+    elif distilled.exists():
+        distilled.unlink()  # left by an earlier shipped policy
     write_json(written["history"], history)
     title = f"{run.name}: {payload.get('samples', 0) / 1e6:.1f}M samples, {payload.get('wall_s', 0.0) / 3600:.2f} h"
     plot_training_curve(history, written["curve"], title)
