@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 import random
+import time
 from pathlib import Path
 from typing import Any
 
@@ -45,15 +46,12 @@ class CheckpointClock:
     (the process then ends as if killed right after a checkpoint)."""
 
     def __init__(self, minutes: float, save, stop_after: int | None = None):
-        import time
-
-        self._now = time.monotonic
         self.minutes, self.save, self.stop_after = minutes, save, stop_after
-        self.last, self.ran = self._now(), 0
+        self.last, self.ran = time.monotonic(), 0
 
     def tick(self) -> bool:
         self.ran += 1
-        if self._now() - self.last >= 60.0 * self.minutes:
+        if time.monotonic() - self.last >= 60.0 * self.minutes:
             self.save()
-            self.last = self._now()
+            self.last = time.monotonic()
         return self.stop_after is not None and self.ran >= self.stop_after

@@ -235,9 +235,9 @@ class Distiller:
 
     def _store(self, obs: np.ndarray, labels: np.ndarray) -> None:
         size = self.config.buffer_samples
+        obs, labels = obs[-size:], labels[-size:]
         rows = (self.buffer_next + np.arange(len(obs))) % size
-        self.buffer_obs[rows], self.buffer_labels[rows] = obs[-size:] if len(obs) > size else obs, \
-            labels[-size:] if len(labels) > size else labels
+        self.buffer_obs[rows], self.buffer_labels[rows] = obs, labels
         self.buffer_next = int((self.buffer_next + len(obs)) % size)
         self.buffer_size = min(size, self.buffer_size + len(obs))
 
