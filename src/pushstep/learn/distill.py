@@ -270,19 +270,16 @@ class Distiller:
         return stats
 
     # ----- probes ------------------------------------------------------------------------------------
-    def policy_fn(self):
-        return self._student_mean
-
     def probe(self) -> dict[str, float]:
         """The trainer's probe set (for the training curve) and the Table-1 grid on ``probe_seed``."""
         from pushstep.experiments.pretrain_eval import TABLE1_ANGLES, TABLE1_FORCES
 
         tc = self.train_config
         a, f, d = grid(tc.probe_angles_deg, tc.probe_forces_N, (tc.probe_duration_s,))
-        res = run_trials(self.policy_fn(), a, f, d, self.env_config, seconds=4.0, seed=tc.seed)
+        res = run_trials(self._student_mean, a, f, d, self.env_config, seconds=4.0, seed=tc.seed)
         out = {"probe/success_rate": float(res.success.mean()), "curriculum/force_max_N": float(self.env.force_max)}
         a, f, d = grid(TABLE1_ANGLES, TABLE1_FORCES, (1.0,))
-        table = run_trials(self.policy_fn(), a, f, d, self.env_config, seed=self.config.probe_seed, noise=True)
+        table = run_trials(self._student_mean, a, f, d, self.env_config, seed=self.config.probe_seed, noise=True)
         out["table1/success_rate_le_200N"] = float(table.success[f <= 200].mean())
         out["table1/heading_dev_deg"] = float(table.heading_dev_deg.mean())
         out["table1/foot_sliding_cm"] = float(table.foot_sliding_cm.mean())
