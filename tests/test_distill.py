@@ -123,12 +123,14 @@ def test_a_distilled_actor_joins_a_checkpoints_critic_with_honest_counters(tmp_p
     trainer = Trainer(saved_config(state["config"]))
     try:
         trainer.init_from(state, "teacher")
+        trainer.ppo._set_actor_lr(3e-6)  # as if KL-adapted
         trainer.take_actor_from(student, "student")
         for key, value in student["actor"].items():
             torch.testing.assert_close(trainer.actor.state_dict()[key], value, rtol=0, atol=0)
         assert trainer.samples == state["samples"] + cfg.total_samples  # the teacher's samples are counted once
         assert trainer.lineage[-1]["role"] == "actor taken from"
         assert not trainer.ppo.actor_optimizer.state  # a fresh optimiser: the moments were the old actor's
+        assert trainer.ppo.actor_lr == pytest.approx(3e-6)  # but the adapted lr, not the config's start
         with pytest.raises(ValueError, match="--actor-from"):
             trainer.take_actor_from({**student, "obs_dim": 3}, "bad")
     finally:

@@ -354,7 +354,8 @@ class Trainer:
 
     def take_actor_from(self, payload: dict[str, Any], source: str) -> None:
         """After :meth:`init_from`: replace the actor (and its observation normaliser) by a policy file's, with a
-        fresh actor optimiser, e.g. a distilled student that keeps the checkpoint's critic and discriminator.
+        fresh actor optimiser at the checkpoint's adapted learning rate, e.g. a distilled student that keeps the
+        checkpoint's critic and discriminator.
         The counters add the samples and hours the policy holds beyond the last run of its lineage (a
         distillation's own: its teacher's are in the checkpoint's lineage already), or all of them if it has none."""
         if (payload["obs_dim"], payload["act_dim"]) != (self.env.obs_dim, self.env.act_dim):
@@ -363,7 +364,10 @@ class Trainer:
             self.actor.load_state_dict(payload["actor"])
         except RuntimeError:
             raise ValueError(f"--actor-from {source}: actor shape differs from this config's") from None
-        self.ppo.actor_optimizer.load_state_dict(adam(self.ppo.actor_params, self.config.ppo.actor_lr).state_dict())
+        # The fresh optimiser keeps the checkpoint's KL-adapted lr: the config's starting lr (1e-4) is ~20x the
+        # adapted one and moved a distilled actor by KL 3 in its first update (session 18).
+        adapted_lr = self.ppo.actor_lr
+        self.ppo.actor_optimizer.load_state_dict(adam(self.ppo.actor_params, adapted_lr).state_dict())
         lineage = payload.get("lineage") or []
         base_samples = lineage[-1]["samples"] if lineage else 0
         base_wall = lineage[-1]["wall_s"] if lineage else 0.0
