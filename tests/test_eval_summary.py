@@ -48,6 +48,15 @@ def test_clears_target_needs_the_interval_above_it_for_ci95():
     assert one["clears_target"] and not one["clears_target_ci95"]
 
 
+def test_results_without_the_bisection_pool_their_grid_and_leave_max_push_out():
+    quick = [_result(1, [1] * 5, max_push=None), _result(2, [1, 1, 1, 0.5, 0.5], max_push=None)]
+    summary = summarise(quick)
+    assert summary["max_push_N"] is None
+    assert summary["success_rate_le_200N"] == pytest.approx((64 + 56) / 128)
+    mixed = summarise(quick[:1] + [_result(3, [1] * 5, max_push=240.0)])
+    assert mixed["max_push_N"] == {"mean": 240.0, "min": 240.0, "max": 240.0}
+
+
 @pytest.mark.parametrize("results, field", [
     ([], "no results"),
     ([{"seed": 1}], "trials"),

@@ -49,6 +49,20 @@ def test_evaluate_keys_and_ranges(policy):
     json.dumps(result)
 
 
+def test_skipping_the_bisection_leaves_the_grid_measures_unchanged(policy, tmp_path):
+    from pushstep.cli import main
+
+    grid = dict(seed=2, angles=[90.0], forces=[50.0, 120.0], durations=[1.0], torch_threads=1)
+    full, quick = evaluate(policy, **grid), evaluate(policy, bisection=False, **grid)
+    assert quick["max_push_N"] is None and quick["max_push_N_by_angle"] is None
+    for key in ("success_rate", "success_by_force", "heading_dev_deg", "foot_sliding_cm", "kinetic_energy_J"):
+        assert quick[key] == full[key]
+    out = tmp_path / "quick.json"
+    assert main(["eval", "pretrain", "--policy", str(policy), "--seed", "2", "--angles", "90", "--forces", "50",
+                 "--json", str(out), "--no-max-push"]) == 0
+    assert json.loads(out.read_text())["max_push_N"] is None
+
+
 def test_evaluate_rejects_bad_input(policy, tmp_path):
     with pytest.raises(ValueError):
         evaluate(policy, angles=[], forces=[10.0], durations=[1.0])

@@ -83,8 +83,11 @@ def max_push(policy, env_config: EnvConfig, angles: np.ndarray, duration_s: floa
 
 
 def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1_ANGLES, forces=TABLE1_FORCES,
-             durations=TABLE1_DURATIONS, out_dir: str | Path | None = None, torch_threads: int = 2) -> dict[str, Any]:
-    """Run the trial grid (every angle x force x duration) and the bisection; returns the issue's keys."""
+             durations=TABLE1_DURATIONS, out_dir: str | Path | None = None, torch_threads: int = 2,
+             bisection: bool = True) -> dict[str, Any]:
+    """Run the trial grid (every angle x force x duration) and the bisection; returns the issue's keys.
+    ``bisection=False`` skips the maximum-push search (most of the run time): ``max_push_N`` and
+    ``max_push_N_by_angle`` are then None, every other key is as with it."""
     torch.set_num_threads(torch_threads)
     actor, env_config, payload = load_policy(policy_path or DEFAULT_POLICY)
     for name, values in (("angles", angles), ("forces", forces), ("durations", durations)):
@@ -96,7 +99,10 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
     a, f, d = grid(angles, forces, durations)
     res = run_trials(policy, a, f, d, env_config, seed=seed, noise=True)
     unique_angles = np.unique(np.asarray(angles, float))
-    best, bisection_unstable = max_push(policy, env_config, unique_angles, float(durations[0]), seed)
+    if bisection:
+        best, bisection_unstable = max_push(policy, env_config, unique_angles, float(durations[0]), seed)
+    else:
+        best, bisection_unstable = None, 0
     small = res.force_N <= 200.0
     result = {
         "trials": int(len(f)),
@@ -105,8 +111,8 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
         "heading_dev_deg": float(res.heading_dev_deg.mean()),
         "foot_sliding_cm": float(res.foot_sliding_cm.mean()),
         "kinetic_energy_J": float(res.kinetic_energy_J.mean()),
-        "max_push_N": float(np.median(best)),
-        "max_push_N_by_angle": {f"{ang:g}": float(v) for ang, v in zip(unique_angles, best)},
+        "max_push_N": None if best is None else float(np.median(best)),
+        "max_push_N_by_angle": None if best is None else {f"{ang:g}": float(v) for ang, v in zip(unique_angles, best)},
         "samples_trained": int(payload.get("samples", 0)),
         "train_wall_h": float(payload.get("wall_s", 0.0)) / 3600.0,
         "seed": seed,

@@ -69,7 +69,7 @@ def _eval_pretrain(args: argparse.Namespace) -> int:
     from pushstep.io.atomic import write_json
 
     result = evaluate(args.policy, seed=args.seed, angles=args.angles, forces=args.forces,
-                      durations=args.durations, out_dir=args.out)
+                      durations=args.durations, out_dir=args.out, bisection=args.max_push)
     write_json(args.json, result)
     keys = ("trials", "success_rate", "success_rate_le_200N", "max_push_N", "heading_dev_deg", "foot_sliding_cm")
     print(" ".join(f"{k}={result[k]:.4g}" if isinstance(result[k], float) else f"{k}={result[k]}" for k in keys))
@@ -77,7 +77,8 @@ def _eval_pretrain(args: argparse.Namespace) -> int:
 
 
 def add_eval_parser(subparsers) -> argparse.ArgumentParser:
-    """``eval pretrain [--policy P] [--seed S] [--angles ...] [--forces ...] [--durations ...] --json F [--out DIR]``."""
+    """``eval pretrain [--policy P] [--seed S] [--angles ...] [--forces ...] [--durations ...] --json F [--out DIR]
+    [--no-max-push]``."""
     from pushstep.experiments.pretrain_eval import TABLE1_ANGLES, TABLE1_DURATIONS, TABLE1_FORCES
 
     ev = subparsers.add_parser("eval", help="evaluate policies")
@@ -90,6 +91,8 @@ def add_eval_parser(subparsers) -> argparse.ArgumentParser:
     pre.add_argument("--durations", type=float, nargs="+", default=list(TABLE1_DURATIONS), help="seconds")
     pre.add_argument("--json", required=True, help="results file")
     pre.add_argument("--out", default=None, help="folder for Figure 4 and the MP4")
+    pre.add_argument("--no-max-push", dest="max_push", action="store_false",
+                     help="skip the maximum-push bisection (max_push_N = null; the grid's keys only, ~8x faster)")
     pre.set_defaults(func=_eval_pretrain)
     add_eval_turning_parser(sub)
     back = sub.add_parser("turnback", help="do standing agents, told they have turned, turn back to their start "
@@ -138,6 +141,9 @@ def _eval_summary(args: argparse.Namespace) -> int:
           f"(at 95%: {summary['clears_target_ci95']})")
     for key, unit in (("max_push_N", "N"), ("heading_dev_deg", "deg"), ("foot_sliding_cm", "cm")):
         spread = summary[key]
+        if spread is None:
+            print(f"{key}: not measured (eval pretrain --no-max-push)")
+            continue
         print(f"{key}: {spread['mean']:.1f} {unit} ({spread['min']:.1f}-{spread['max']:.1f})")
     return 0
 
