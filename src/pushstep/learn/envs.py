@@ -18,6 +18,7 @@ import numpy as np
 
 from pushstep.body.skeleton import SITE_NAMES, load_humanoid_model, skeleton
 from pushstep.learn import rewards as R
+from pushstep.learn.angle_focus import sample_angles, sector_of, update_fall_rates
 from pushstep.learn.features import observation_and_windows, pose_windows
 from pushstep.learn.observations import HEADING_FEATURES, LINK_FEATURES, heading_features, observation, yaw_of
 from pushstep.learn.reference_states import ReferenceStates
@@ -54,6 +55,18 @@ class EnvConfig:
     """Distance from the pelvis to the wall's near face."""
     push_angle_deg: tuple[float, float] = (0.0, 360.0)
     """Push direction relative to the heading, uniform in this range (0 = pushed forward)."""
+    angle_focus_share: float = 0.0
+    """Share of the sampled pushes whose direction is drawn from ``angle_focus_sectors`` equal sectors of
+    ``push_angle_deg`` in proportion to each sector's running fall rate plus ``angle_focus_floor``
+    (:mod:`~pushstep.learn.angle_focus`); the rest stay uniform. 0 = uniform only. Gives the directions the
+    policy falls in (pushes from behind) more practice without leaving any out."""
+    angle_focus_sectors: int = 16
+    """Sectors of the focused draw (16 = the Table-1 directions' 22.5 deg)."""
+    angle_focus_memory: float = 0.02
+    """Step of a sector's running fall rate per finished pushed episode in it (about 1/memory episodes)."""
+    angle_focus_floor: float = 0.05
+    """Added to every sector's fall rate before normalising: a sector the policy never falls in still gets
+    floor / (sum of rates + sectors * floor) of the focused draws."""
     push_force_N: tuple[float, float] = (70.0, 200.0)
     """Push magnitude range once the curriculum is complete."""
     push_duration_s: tuple[float, float] = (0.7, 1.3)
@@ -134,6 +147,14 @@ class EnvConfig:
                 raise ValueError(f"{name}: need low <= high, got {(lo, hi)}")
         if not 0.0 <= self.wall_probability <= 1.0:
             raise ValueError("wall_probability must be in [0, 1]")
+        if not 0.0 <= self.angle_focus_share <= 1.0:
+            raise ValueError(f"angle_focus_share must be in [0, 1], got {self.angle_focus_share!r}")
+        if self.angle_focus_sectors < 1:
+            raise ValueError(f"angle_focus_sectors must be >= 1, got {self.angle_focus_sectors!r}")
+        if not 0.0 < self.angle_focus_memory <= 1.0:
+            raise ValueError(f"angle_focus_memory must be in (0, 1], got {self.angle_focus_memory!r}")
+        if self.angle_focus_floor < 0.0 or (self.angle_focus_floor == 0.0 and self.angle_focus_share > 0):
+            raise ValueError(f"angle_focus_floor must be > 0 (>= 0 without focus), got {self.angle_focus_floor!r}")
         if not 0.0 <= self.reference_start_probability <= 1.0:
             raise ValueError("reference_start_probability must be in [0, 1]")
         if not 0.0 <= self.reference_turn_share <= 1.0:
@@ -216,6 +237,8 @@ class PushRecoveryEnv:
         self._start_heading = np.full(self.n, np.nan)
         self._heading_offset = np.zeros(self.n)  # set by reset_agents, applied by _start_history
         self._finished = {"fell": 0, "survived": 0}
+        self.angle_fall_rate = np.zeros(cfg.angle_focus_sectors)
+        """Running fall rate of the pushed episodes per push-direction sector (``angle_focus_*``)."""
         h = DISC_FRAMES
         self.hist_pos = np.zeros((self.n, h, self.n_bodies, 3))
         self.hist_rot = np.zeros((self.n, h, self.n_bodies, 3, 3))
@@ -288,7 +311,9 @@ class PushRecoveryEnv:
         progress = np.clip((self.force_max - cfg.curriculum_start_N) / span, 0.0, 1.0)
         lo = progress * cfg.push_force_N[0]
         force = rng.uniform(lo, max(self.force_max, lo), count) * (rng.random(count) >= cfg.no_push_probability)
-        return {"angle": rng.uniform(*cfg.push_angle_deg, count), "force": force,
+        angle = sample_angles(rng, count, *cfg.push_angle_deg, self.angle_fall_rate, cfg.angle_focus_share,
+                              cfg.angle_focus_floor)
+        return {"angle": angle, "force": force,
                 "duration": rng.uniform(*cfg.push_duration_s, count), "onset": rng.uniform(*cfg.push_onset_s, count),
                 "wall": rng.random(count) < cfg.wall_probability}
 
@@ -446,6 +471,12 @@ class PushRecoveryEnv:
         pushed = (self.push_force > 0) & ~self.from_reference
         self._finished["fell"] += int((terminated & pushed).sum())  # the curriculum counts a turn-out as failed
         self._finished["survived"] += int((truncated & pushed).sum())
+        ended = (terminated | truncated) & pushed
+        if ended.any():
+            cfg = self.config
+            sector = sector_of(self.push_status()["angle_deg"][ended], *cfg.push_angle_deg, cfg.angle_focus_sectors)
+            self.angle_fall_rate = update_fall_rates(self.angle_fall_rate, sector, terminated[ended],
+                                                     cfg.angle_focus_memory)
         if self.auto_reset and done.any():
             ids = np.flatnonzero(done)
             self.reset_agents(ids)
@@ -504,7 +535,7 @@ class PushRecoveryEnv:
                          "push": [pu.angle_deg.copy(), pu.force_N.copy(), pu.onset_s.copy(), pu.duration_s.copy()],
                          "contype": m.geom_contype.copy(), "conaffinity": m.geom_conaffinity.copy(),
                          "group": m.geom_group.copy()})
-        keep = ("force_max", "episode_step", "heading0", "wall_on", "push_force", "from_reference", "_finished", "hist_pos",
+        keep = ("force_max", "angle_fall_rate", "episode_step", "heading0", "wall_on", "push_force", "from_reference", "_finished", "hist_pos",
                 "hist_rot", "hist_lin", "hist_ang", "prev_feet", "prev_contact", "prev_targets", "state")
         return {"sims": sims, "rng": self.rng.bit_generator.state,
                 **{k: _copy(getattr(self, k)) for k in keep}}

@@ -48,14 +48,16 @@ COLUMNS = ("imitation", "balance", "quality")
 RESUME_MAY_CHANGE = ("total_samples", "checkpoint_minutes", "probe_every_iters", "torch_threads", "disc_lr",
                      "overlap_update", "actor.bf16_input_layer", "critic.bf16_input_layer", "actor.bf16_hidden_layers",
                      "critic.bf16_hidden_layers", "env.heading_limit_deg", "env.heading_offset_probability",
-                     "env.heading_offset_deg", "env.reference_turn_share",
+                     "env.heading_offset_deg", "env.reference_turn_share", "env.angle_focus_share",
+                     "env.angle_focus_memory", "env.angle_focus_floor",
                      "env.rewards.heading_progress_weight", "env.rewards.foot_slide_scale_m", "actor.min_std",
                      "ppo.smoothness_weight", "ppo.smoothness_samples", "ppo.smoothness_still_speed")
 """Config keys a resumed run may change (the budget, bookkeeping, the arithmetic precision of the hidden
 layers, the discriminator's learning rate, which is the knob for a discriminator that wins too fast, and the
-heading limit, start-heading offsets, the turning clips' share of reference starts, the heading shaping and
-the foot-sliding scale, which a fine-tuning run adds or tightens in steps, the floor of the exploration
-std and the action-smoothness regulariser); any other change is refused. A dotted key names a field of a section."""
+heading limit, start-heading offsets, the turning clips' share of reference starts, the heading shaping, the
+focus of push directions and the foot-sliding scale, which a fine-tuning run adds or tightens in steps, the
+floor of the exploration std and the action-smoothness regulariser); any other change is refused. A dotted
+key names a field of a section."""
 
 
 @dataclass(frozen=True)
@@ -539,6 +541,8 @@ class Trainer:
                     "episode/fall_rate_per_step": float(ro.fell.mean()),
                     "episode/turned_out_per_step": ro.turned / ro.fell.size,
                     "episode/unstable_resets": float(self.env.unstable_resets), "curriculum/force_max_N": ro.force_max,
+                    "curriculum/angle_fall_rate_max": float(self.env.angle_fall_rate.max()),
+                    "curriculum/angle_fall_rate_mean": float(self.env.angle_fall_rate.mean()),
                     "curriculum/survival": ro.survival, "perf/samples_per_s": steps * n / elapsed,
                     "perf/physics_fraction": ro.physics_s / elapsed, "perf/update_fraction": update_s / elapsed,
                     "perf/collect_fraction": ro.collect_s / elapsed, "ppo/std": self._mean_std()})
