@@ -57,6 +57,14 @@ def test_results_without_the_bisection_pool_their_grid_and_leave_max_push_out():
     assert mixed["max_push_N"] == {"mean": 240.0, "min": 240.0, "max": 240.0}
 
 
+def test_slip_is_spread_over_the_results_that_have_it():
+    old = _result(1, [1] * 5)
+    new = {**_result(2, [1] * 5), "foot_slip_cm": 20.0}
+    newer = {**_result(3, [1] * 5), "foot_slip_cm": 30.0}
+    assert summarise([old])["foot_slip_cm"] is None
+    assert summarise([old, new, newer])["foot_slip_cm"] == {"mean": 25.0, "min": 20.0, "max": 30.0}
+
+
 @pytest.mark.parametrize("results, field", [
     ([], "no results"),
     ([{"seed": 1}], "trials"),

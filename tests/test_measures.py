@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pushstep.physics.measures import feet_crossed, foot_sliding_increment
+from pushstep.physics.measures import feet_crossed, foot_sliding_increment, foot_slip_increment
 
 
 def _stance(heading: np.ndarray, left_offset: float, along: float = 0.0) -> np.ndarray:
@@ -35,3 +35,31 @@ def test_sliding_counts_horizontal_travel_of_feet_on_the_ground_only():
     np.testing.assert_allclose(foot_sliding_increment(before, after, both, both), 0.05)
     # A foot counts only while it touches the ground before and after the step (the swing and the landing do not).
     np.testing.assert_allclose(foot_sliding_increment(before, after, landed, lifted), [0.05, 0.0, 0.0])
+
+
+def _roll_about_toe_edge(points: np.ndarray, angle_rad: float) -> np.ndarray:
+    """Points (..., 3) of a foot pitched heel-up by ``angle_rad`` about its toe edge (x = 0.206, z = 0)."""
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    x, z = points[..., 0] - 0.206, points[..., 2]
+    return np.stack([0.206 + c * x - s * z, points[..., 1], s * x + c * z], axis=-1)
+
+
+def test_slip_ignores_a_foot_rolling_onto_its_toes_that_moves_its_ankle_but_counts_a_flat_slide():
+    corners = np.array([[-0.06, -0.048, 0.0], [-0.06, 0.048, 0.0], [0.206, -0.048, 0.0], [0.206, 0.048, 0.0]])
+    ankle = np.array([0.0, 0.0, 0.068])
+    rolled_corners, rolled_ankle = _roll_about_toe_edge(corners, 0.35), _roll_about_toe_edge(ankle, 0.35)
+    on_ground = np.ones((1, 2), dtype=bool)
+    # left foot rolls heel-up onto its toe edge, right foot stands still
+    before = np.broadcast_to(corners, (1, 2, 4, 3)).copy()
+    after = before.copy()
+    after[0, 0] = rolled_corners
+    ankles_before = np.broadcast_to(ankle, (1, 2, 3)).copy()
+    ankles_after = ankles_before.copy()
+    ankles_after[0, 0] = rolled_ankle
+    assert foot_sliding_increment(ankles_before, ankles_after, on_ground, on_ground)[0] > 0.01  # the ankle moved 1.1 cm
+    np.testing.assert_allclose(foot_slip_increment(before, after, on_ground, on_ground), 0.0, atol=1e-12)
+    # both feet slide flat by 3 cm and 4 cm: every corner moves by the slide
+    slid = before + np.array([[[[0.03, 0.0, 0.0]], [[0.0, 0.04, 0.0]]]])
+    np.testing.assert_allclose(foot_slip_increment(before, slid, on_ground, on_ground), 0.07)
+    lifted = np.array([[True, False]])
+    np.testing.assert_allclose(foot_slip_increment(before, slid, on_ground, lifted), 0.03)

@@ -50,7 +50,7 @@ def summarise(results: Sequence[dict[str, Any]], target: float = 0.95) -> dict[s
     Returns ``success_rate_le_200N`` (pooled over every trial of at most 200 N), its 95% Wilson interval
     ``success_ci95``, ``clears_target`` (the pooled rate is at least ``target``) and ``clears_target_ci95`` (so is
     the interval's lower end), per-seed spreads of the success rate, ``max_push_N`` (over the results that
-    measured it, None if none did), ``heading_dev_deg`` and ``foot_sliding_cm``, the pooled ``success_by_force``
+    measured it, None if none did), ``heading_dev_deg``, ``foot_sliding_cm`` and ``foot_slip_cm`` (None if no result has it), the pooled ``success_by_force``
     and the seeds. Raises ``ValueError`` on an empty list, a result without the eval keys, a grid whose trials do
     not split evenly over its forces, a repeated seed, or results of different policies (different
     ``samples_trained``).
@@ -95,5 +95,7 @@ def summarise(results: Sequence[dict[str, Any]], target: float = 0.95) -> dict[s
         "max_push_N": _spread(pushes) if pushes else None,
         "heading_dev_deg": _spread([r["heading_dev_deg"] for r in results]),
         "foot_sliding_cm": _spread([r["foot_sliding_cm"] for r in results]),
+        # results written before the slip measure existed have none
+        "foot_slip_cm": _spread(slips) if (slips := [r["foot_slip_cm"] for r in results if "foot_slip_cm" in r]) else None,
         "success_by_force": pooled_by_force,
     }

@@ -110,6 +110,7 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
         "success_rate_le_200N": float(res.success[small].mean()) if small.any() else None,
         "heading_dev_deg": float(res.heading_dev_deg.mean()),
         "foot_sliding_cm": float(res.foot_sliding_cm.mean()),
+        "foot_slip_cm": float(res.foot_slip_cm.mean()),  # least-moving sole corner: rolling does not count
         "kinetic_energy_J": float(res.kinetic_energy_J.mean()),
         "max_push_N": None if best is None else float(np.median(best)),
         "max_push_N_by_angle": None if best is None else {f"{ang:g}": float(v) for ang, v in zip(unique_angles, best)},
@@ -129,6 +130,8 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
                                                for x in np.unique(res.force_N)},
         "foot_sliding_cm_recovered_by_force": {f"{x:g}": _mean_or_none(res.foot_sliding_cm[res.success & (res.force_N == x)])
                                                for x in np.unique(res.force_N)},
+        "foot_slip_cm_recovered_by_force": {f"{x:g}": _mean_or_none(res.foot_slip_cm[res.success & (res.force_N == x)])
+                                            for x in np.unique(res.force_N)},
         # where the policy turns and falls: per push direction, over every force of the grid
         "heading_dev_deg_by_angle": {f"{x:g}": float(res.heading_dev_deg[res.angle_deg == x].mean())
                                      for x in unique_angles},
@@ -160,6 +163,7 @@ def quiet_stance(policy, env_config: EnvConfig, seed: int, seconds: float = 6.0,
     rate = np.abs(np.diff(np.asarray(actions)[settle:], axis=0)).mean(axis=(0, 1))  # (joints,)
     worst = int(np.argmax(rate))
     return {"stance_foot_sliding_cm": float(res.foot_sliding_cm.mean()),
+            "stance_foot_slip_cm": float(res.foot_slip_cm.mean()),
             "stance_action_rate_rad": float(rate.mean()),
             "stance_action_rate_worst_joint": skeleton().joint_names[worst],
             "stance_action_rate_worst_rad": float(rate[worst]),

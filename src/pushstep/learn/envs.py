@@ -629,6 +629,6 @@ def read_scene(sim: Simulation, feet: list[int], agents: np.ndarray | None = Non
             "com": data.sensordata[index.sensor_com[rows]], "com_vel": data.sensordata[index.sensor_linvel[rows]],
             "ang_mom": data.sensordata[index.sensor_angmom[rows]], "cop": cop[rows], "cop_valid": fz[rows] > 1e-6,
             "fz": fz[rows], "foot_contact": foot_contact[rows], "nonfoot_ground": nonfoot[rows],
-            "sole_centres": sole_centres, "foot_pos": data.xpos[bodies[:, feet]],
+            "sole_centres": sole_centres, "sole_corners": soles.reshape(m, 2, 4, 3), "foot_pos": data.xpos[bodies[:, feet]],
             "kinetic_energy": energy, "heading": yaw_of(rot[:, 0]),
             "head_height": data.site_xpos[index.site["head_top"][rows], 2]}

@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pushstep.learn.envs import EnvConfig, PushRecoveryEnv
-from pushstep.physics.measures import feet_crossed
+from pushstep.physics.measures import feet_crossed, foot_slip_increment
 
 Policy = Callable[[np.ndarray], np.ndarray]
 
@@ -29,7 +29,11 @@ class TrialResults:
     heading_dev_deg: np.ndarray
     """(N,) absolute heading change from the start at the end of the trial (or at the fall)."""
     foot_sliding_cm: np.ndarray
-    """(N,) total horizontal travel of feet while they stayed on the ground."""
+    """(N,) total horizontal travel of the ankles of feet while they stayed on the ground (rolling onto the toe
+    or the heel counts too: an upper bound on sliding; the measure r_foot penalises)."""
+    foot_slip_cm: np.ndarray
+    """(N,) the same with each foot's least-moving sole corner instead of its ankle
+    (:func:`~pushstep.physics.measures.foot_slip_increment`: rolling and pivoting do not count; a lower bound)."""
     kinetic_energy_J: np.ndarray
     """(N,) sum over control frames (30 Hz) of the total kinetic energy, from push onset to the end."""
     com: np.ndarray
@@ -78,6 +82,8 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
         contact = env.state["foot_contact"].copy()
         heading = np.zeros(n)
         sliding = np.zeros(n)
+        slip = np.zeros(n)
+        corners = env.state["sole_corners"].copy()
         energy = np.zeros(n)
         com, vel = np.zeros((steps, n, 3)), np.zeros((steps, n, 3))
         for t in range(steps):
@@ -89,6 +95,8 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
             if retire_fallen and (alive & fallen).any():
                 env.retire(np.flatnonzero(alive & fallen))
             now = env.state["foot_contact"]
+            slip += np.where(alive & ~fallen, foot_slip_increment(corners, env.state["sole_corners"], contact, now), 0.0)
+            corners = env.state["sole_corners"].copy()
             lift_offs += np.sum(contact & ~now, axis=1) * alive
             landed = np.any(now & ~contact, axis=1)
             crossed = feet_crossed(env.state["sole_centres"], env.state["heading"])
@@ -106,5 +114,5 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
     finally:
         env.close()
     return TrialResults(np.asarray(angles, float), np.asarray(forces, float), np.asarray(durations, float), alive,
-                        np.rad2deg(heading), 100.0 * sliding, energy, com, vel, fall_step, lift_offs,
+                        np.rad2deg(heading), 100.0 * sliding, 100.0 * slip, energy, com, vel, fall_step, lift_offs,
                         crossover_steps, unstable)

@@ -148,6 +148,18 @@ def foot_sliding_increment(previous: np.ndarray, current: np.ndarray, contact_be
     return np.sum(travel * (contact_before & contact_now), axis=-1)
 
 
+def foot_slip_increment(previous: np.ndarray, current: np.ndarray, contact_before: np.ndarray,
+                        contact_now: np.ndarray) -> np.ndarray:
+    """(N,) slip of feet that touched the ground both before and now: per foot, the smallest horizontal travel
+    of its sole corners. ``previous``/``current`` (N, 2, C, 3) sole-corner positions per foot, contacts (N, 2).
+
+    A lower bound on sliding where :func:`foot_sliding_increment` (the ankle's travel) is an upper one: a foot
+    rolling onto its toe edge or its heel, or pivoting about a corner, keeps that edge or corner in place while
+    its ankle moves; a foot that slides flat moves every corner by the slide."""
+    travel = np.linalg.norm(current[..., :2] - previous[..., :2], axis=-1).min(axis=-1)
+    return np.sum(travel * (contact_before & contact_now), axis=-1)
+
+
 def feet_crossed(sole_centres: np.ndarray, heading: np.ndarray) -> np.ndarray:
     """(N,) the left sole centre lies right of the right sole centre, across the body's heading: a crossover
     stance. ``sole_centres`` (N, 2, 2) is (left, right) x (x, y); ``heading`` (N,) the pelvis yaw."""
