@@ -50,10 +50,10 @@ def summarise(results: Sequence[dict[str, Any]], target: float = 0.95) -> dict[s
     Returns ``success_rate_le_200N`` (pooled over every trial of at most 200 N), its 95% Wilson interval
     ``success_ci95``, ``clears_target`` (the pooled rate is at least ``target``) and ``clears_target_ci95`` (so is
     the interval's lower end), per-seed spreads of the success rate, ``max_push_N`` (over the results that
-    measured it, None if none did), ``heading_dev_deg``, ``foot_sliding_cm`` and ``foot_slip_cm`` (None if no result has it), the pooled ``success_by_force``
-    and the seeds. Raises ``ValueError`` on an empty list, a result without the eval keys, a grid whose trials do
-    not split evenly over its forces, a repeated seed, or results of different policies (different
-    ``samples_trained``).
+    measured it, None if none did), ``heading_dev_deg``, ``foot_sliding_cm`` and ``foot_slip_cm`` (over the
+    results that have it, None if none: older results do not), the pooled ``success_by_force`` and the seeds.
+    Raises ``ValueError`` on an empty list, a result without the eval keys, a grid whose trials do not split
+    evenly over its forces, a repeated seed, or results of different policies (different ``samples_trained``).
     """
     if not 0.0 <= target <= 1.0:
         raise ValueError(f"summary: target must be a rate in [0, 1], got {target}")
@@ -78,6 +78,7 @@ def summarise(results: Sequence[dict[str, Any]], target: float = 0.95) -> dict[s
         raise ValueError("summary: no trial of at most 200 N")
     low, high = wilson_interval(successes, trials)
     pushes = [r["max_push_N"] for r in results if r["max_push_N"] is not None]  # None: `--no-max-push` results
+    slips = [r["foot_slip_cm"] for r in results if "foot_slip_cm" in r]
     pooled_by_force = {}
     for force in sorted({f for c in by_force for f in c}):
         pooled = [c[force] for c in by_force if force in c]
@@ -95,7 +96,6 @@ def summarise(results: Sequence[dict[str, Any]], target: float = 0.95) -> dict[s
         "max_push_N": _spread(pushes) if pushes else None,
         "heading_dev_deg": _spread([r["heading_dev_deg"] for r in results]),
         "foot_sliding_cm": _spread([r["foot_sliding_cm"] for r in results]),
-        # results written before the slip measure existed have none
-        "foot_slip_cm": _spread(slips) if (slips := [r["foot_slip_cm"] for r in results if "foot_slip_cm" in r]) else None,
+        "foot_slip_cm": _spread(slips) if slips else None,
         "success_by_force": pooled_by_force,
     }

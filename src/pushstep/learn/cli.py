@@ -71,7 +71,8 @@ def _eval_pretrain(args: argparse.Namespace) -> int:
     result = evaluate(args.policy, seed=args.seed, angles=args.angles, forces=args.forces,
                       durations=args.durations, out_dir=args.out, bisection=args.max_push)
     write_json(args.json, result)
-    keys = ("trials", "success_rate", "success_rate_le_200N", "max_push_N", "heading_dev_deg", "foot_sliding_cm", "foot_slip_cm")
+    keys = ("trials", "success_rate", "success_rate_le_200N", "max_push_N", "heading_dev_deg", "foot_sliding_cm",
+            "foot_slip_cm")
     print(" ".join(f"{k}={result[k]:.4g}" if isinstance(result[k], float) else f"{k}={result[k]}" for k in keys))
     return 0
 
@@ -139,7 +140,8 @@ def _eval_summary(args: argparse.Namespace) -> int:
           f"{summary['success_rate_le_200N']:.4f} (95% {low:.3f}-{high:.3f}; seeds {per_seed['min']:.3f}-"
           f"{per_seed['max']:.3f}), clears {summary['target']:g}: {summary['clears_target']} "
           f"(at 95%: {summary['clears_target_ci95']})")
-    for key, unit in (("max_push_N", "N"), ("heading_dev_deg", "deg"), ("foot_sliding_cm", "cm"), ("foot_slip_cm", "cm")):
+    units = (("max_push_N", "N"), ("heading_dev_deg", "deg"), ("foot_sliding_cm", "cm"), ("foot_slip_cm", "cm"))
+    for key, unit in units:
         spread = summary[key]
         if spread is None:
             print(f"{key}: not measured" + (" (eval pretrain --no-max-push)" if key == "max_push_N" else ""))

@@ -535,8 +535,9 @@ class PushRecoveryEnv:
                          "push": [pu.angle_deg.copy(), pu.force_N.copy(), pu.onset_s.copy(), pu.duration_s.copy()],
                          "contype": m.geom_contype.copy(), "conaffinity": m.geom_conaffinity.copy(),
                          "group": m.geom_group.copy()})
-        keep = ("force_max", "angle_fall_rate", "episode_step", "heading0", "wall_on", "push_force", "from_reference", "_finished", "hist_pos",
-                "hist_rot", "hist_lin", "hist_ang", "prev_feet", "prev_contact", "prev_targets", "state")
+        keep = ("force_max", "angle_fall_rate", "episode_step", "heading0", "wall_on", "push_force", "from_reference",
+                "_finished", "hist_pos", "hist_rot", "hist_lin", "hist_ang", "prev_feet", "prev_contact", "prev_targets",
+                "state")
         return {"sims": sims, "rng": self.rng.bit_generator.state,
                 **{k: _copy(getattr(self, k)) for k in keep}}
 
@@ -629,6 +630,7 @@ def read_scene(sim: Simulation, feet: list[int], agents: np.ndarray | None = Non
             "com": data.sensordata[index.sensor_com[rows]], "com_vel": data.sensordata[index.sensor_linvel[rows]],
             "ang_mom": data.sensordata[index.sensor_angmom[rows]], "cop": cop[rows], "cop_valid": fz[rows] > 1e-6,
             "fz": fz[rows], "foot_contact": foot_contact[rows], "nonfoot_ground": nonfoot[rows],
-            "sole_centres": sole_centres, "sole_corners": soles.reshape(m, 2, 4, 3), "foot_pos": data.xpos[bodies[:, feet]],
+            "sole_centres": sole_centres, "sole_corners": soles.reshape(m, 2, 4, 3),
+            "foot_pos": data.xpos[bodies[:, feet]],
             "kinetic_energy": energy, "heading": yaw_of(rot[:, 0]),
             "head_height": data.site_xpos[index.site["head_top"][rows], 2]}

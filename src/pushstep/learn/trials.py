@@ -95,8 +95,9 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
             if retire_fallen and (alive & fallen).any():
                 env.retire(np.flatnonzero(alive & fallen))
             now = env.state["foot_contact"]
-            slip += np.where(alive & ~fallen, foot_slip_increment(corners, env.state["sole_corners"], contact, now), 0.0)
-            corners = env.state["sole_corners"].copy()
+            corners_now = env.state["sole_corners"]
+            slip += np.where(alive & ~fallen, foot_slip_increment(corners, corners_now, contact, now), 0.0)
+            corners = corners_now.copy()
             lift_offs += np.sum(contact & ~now, axis=1) * alive
             landed = np.any(now & ~contact, axis=1)
             crossed = feet_crossed(env.state["sole_centres"], env.state["heading"])
