@@ -1,14 +1,21 @@
 """``pushstep bench train``: end-to-end training throughput against raw physics on the same scenes."""
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
-from pushstep.learn.train import TrainConfig, Trainer, load_config
+from pushstep.learn.train import TrainConfig, Trainer, load_config, slow_bf16_note
+
+SHIPPED_CONFIG = Path(__file__).resolve().parents[3] / "policies" / "pretrain.toml"
+"""The full training config of the shipped policy (written by ``train ship``): the default benchmark."""
 
 
 def raw_physics_samples_per_s(trainer: Trainer, steps: int, threads: bool = True) -> float:
@@ -26,15 +33,71 @@ def raw_physics_samples_per_s(trainer: Trainer, steps: int, threads: bool = True
     return env.n * steps / (time.perf_counter() - start)
 
 
+def update_matmul_flops(trainer: Trainer) -> float:
+    """Floating-point operations of the matrix products in one update (``Trainer._learn``) of one batch,
+    counted by torch's profiler: the work the learning rule sets, whatever the machine. (torch's
+    ``FlopCounterMode`` cannot follow the gradient penalty's ``autograd.grad``.)"""
+    from torch.profiler import ProfilerActivity, profile
+
+    trainer.drain()
+    rollout = trainer.pending if trainer.pending is not None else trainer._collect(trainer.actor)
+    trainer.pending = None
+    with _quiet_stderr(), profile(activities=[ProfilerActivity.CPU], with_flops=True) as prof:
+        trainer._learn(rollout)
+    return float(sum(e.flops for e in prof.key_averages() if e.key in ("aten::mm", "aten::addmm", "aten::bmm")))
+
+
+@contextlib.contextmanager
+def _quiet_stderr():
+    """Silence file descriptor 2 (the profiler's native library logs its start and stop there)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def matmul_gflops(rows: int, inner: int, cols: int, seconds: float = 0.3) -> float:
+    """This machine's float32 rate (GFLOP/s) now, on the torch threads set, for a ``rows x inner`` by
+    ``inner x cols`` product (the shape of a first layer's minibatch product)."""
+    a, b = torch.randn(rows, inner), torch.randn(inner, cols)
+    torch.mm(a, b)
+    count, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        torch.mm(a, b)
+        count += 1
+    return 2.0 * rows * inner * cols * count / (time.perf_counter() - start) / 1e9
+
+
+def bench_config(config: TrainConfig | str | Path | None) -> TrainConfig:
+    """The config a benchmark runs: ``config`` itself, the TOML file it names, or (None) the shipped
+    policy's training config (the built-in defaults where none is shipped)."""
+    if isinstance(config, TrainConfig):
+        return config
+    if config is None and SHIPPED_CONFIG.is_file():
+        config = SHIPPED_CONFIG
+    return load_config(config)
+
+
 def bench_train(config: TrainConfig | str | Path | None = None, iterations: int = 20, warmup: int = 1) -> dict[str, Any]:
-    """Run ``warmup`` + ``iterations`` training iterations of ``config`` (default: configs/pretrain.toml's
-    defaults) and time them. Raw physics is timed just before and just after (the machine is shared and its
-    speed drifts: six iterations and one short raw burst gave ratios from 0.24 to 0.44 in one hour).
+    """Run ``warmup`` + ``iterations`` training iterations of ``config`` (default: the shipped policy's
+    training config, :data:`SHIPPED_CONFIG`, or the built-in defaults where there is none) and time them.
+    Raw physics is timed just before and just after (the machine is shared and its speed drifts: six iterations and one short raw burst gave ratios from 0.24 to 0.44 in one hour).
 
     ``cpu_us_per_sample`` (process CPU time over the timed iterations) and ``cores_busy`` tell work from
     waiting; ``physics_thread_speedup`` is raw physics on the scene threads over the same scenes stepped one
-    after the other: how much a second thread adds on this machine (2 only if its cores are independent)."""
-    cfg = config if isinstance(config, TrainConfig) else load_config(config)
+    after the other: how much a second thread adds on this machine (2 only if its cores are independent).
+    ``update_mflop_per_sample`` counts the update's matrix products per sample, ``matmul_gflops`` times one
+    first-layer-sized float32 product here, and ``update_bound_samples_per_s`` (their ratio) is the most an
+    update on one core could keep up with if its products ran at that rate and nothing else took time."""
+    cfg = bench_config(config)
+    note = slow_bf16_note(cfg)
+    if note:
+        print(note, flush=True)
     if iterations < 1:
         raise ValueError("bench: iterations must be at least 1")
     trainer = Trainer(replace(cfg, probe_every_iters=10**9))
@@ -52,6 +115,8 @@ def bench_train(config: TrainConfig | str | Path | None = None, iterations: int 
         wall = sum(cfg.samples_per_iter / s["perf/samples_per_s"] for s in stats)  # time between updates
         physics = float(np.mean([s["perf/physics_fraction"] for s in stats]))
         update = float(np.mean([s["perf/update_fraction"] for s in stats]))
+        flops = update_matmul_flops(trainer)
+        gflops = matmul_gflops(cfg.ppo.minibatch_size, trainer.env.obs_dim, cfg.actor.hidden[0])
         trainer.drain()
         trainer.env.reset()
         raw = 0.5 * (raw_before + raw_physics_samples_per_s(trainer, raw_steps))
@@ -62,5 +127,7 @@ def bench_train(config: TrainConfig | str | Path | None = None, iterations: int 
             "raw_physics_samples_per_s": raw, "ratio_to_raw_physics": end_to_end / raw,
             "cpu_us_per_sample": 1e6 * cpu / samples, "cores_busy": cpu * end_to_end / samples,
             "physics_thread_speedup": raw_before / sequential,
+            "update_mflop_per_sample": flops / cfg.samples_per_iter / 1e6, "matmul_gflops": gflops,
+            "update_bound_samples_per_s": gflops * 1e9 / (flops / cfg.samples_per_iter),
             "n_envs": cfg.env.n_envs, "n_scenes": cfg.env.n_scenes, "torch_threads": cfg.torch_threads,
             "samples_per_iter": cfg.samples_per_iter, "iterations": iterations}

@@ -190,6 +190,19 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"config: {path}: {exc}") from None
 
 
+def slow_bf16_note(config: TrainConfig) -> str | None:
+    """A one-line note if ``config`` multiplies in bfloat16 on a CPU without native bfloat16 (there those
+    products run several times slower than in float32: 9x on session 14's AVX2 machine), else None."""
+    from pushstep.learn.nets import cpu_has_native_bf16
+
+    bf16 = [f"{section}.{flag}" for section in ("actor", "critic") for flag in ("bf16_input_layer", "bf16_hidden_layers")
+            if getattr(getattr(config, section), flag)]
+    if not bf16 or cpu_has_native_bf16():
+        return None
+    return (f"note: {', '.join(bf16)} on a CPU without native bfloat16: these products run several times slower "
+            "than in float32; set them to false (a resume may)")
+
+
 def load_config(path: str | Path | None) -> TrainConfig:
     """Read a TOML config; missing keys keep their defaults, unknown keys are an error."""
     return TrainConfig() if path is None else config_from_dict(read_toml(path))
@@ -652,13 +665,10 @@ def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = Fals
                          "env.rewards.heading_progress_weight shapes r_heading")
 
     from pushstep.io.atomic import atomic_write, write_json
-    from pushstep.learn.nets import cpu_has_native_bf16
 
-    bf16 = [f"{section}.{flag}" for section in ("actor", "critic") for flag in ("bf16_input_layer", "bf16_hidden_layers")
-            if getattr(getattr(config, section), flag)]
-    if bf16 and not cpu_has_native_bf16():
-        print(f"note: {', '.join(bf16)} on a CPU without native bfloat16: these products run several times slower "
-              "than in float32; set them to false (a resume may)", flush=True)
+    note = slow_bf16_note(config)
+    if note:
+        print(note, flush=True)
 
     out = Path(out_dir)
     ckpt_path = out / CHECKPOINT_NAME
