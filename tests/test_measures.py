@@ -2,8 +2,9 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from pushstep.physics.measures import feet_crossed, foot_sliding_increment, foot_slip_increment
+from pushstep.physics.measures import feet_crossed, foot_sliding_increment, foot_slip_increment, slip_by_stance_phase
 
 
 def _stance(heading: np.ndarray, left_offset: float, along: float = 0.0) -> np.ndarray:
@@ -63,3 +64,26 @@ def test_slip_ignores_a_foot_rolling_onto_its_toes_that_moves_its_ankle_but_coun
     np.testing.assert_allclose(foot_slip_increment(before, slid, on_ground, on_ground), 0.07)
     lifted = np.array([[True, False]])
     np.testing.assert_allclose(foot_slip_increment(before, slid, on_ground, lifted), 0.03)
+
+
+def test_slip_is_split_by_where_in_a_stance_it_happened():
+    # one agent; left foot: grounded from the start, lifts off after step 5 (contact[6] False), lands at 9,
+    # grounded to the end; right foot grounded throughout. Every grounded step slips 1 cm on each foot.
+    steps = 20
+    contact = np.ones((steps + 1, 1, 2), dtype=bool)
+    contact[6:9, 0, 0] = False
+    slip = (contact[:-1] & contact[1:]) * 0.01
+    phases = slip_by_stance_phase(slip, contact, window=2)
+    # left: steps 3, 4 end its first stance (lifting); 9, 10 begin its second (landing); right never lifts
+    np.testing.assert_allclose(phases["landing"], [0.02])
+    np.testing.assert_allclose(phases["lifting"], [0.02])
+    total = slip.sum(axis=(0, 2))
+    np.testing.assert_allclose(phases["landing"] + phases["lifting"] + phases["standing"], total)
+    # a one-step stance is all landing, never counted twice
+    short = np.zeros((6, 1, 2), dtype=bool)
+    short[2:4, 0, 0] = True  # down at 2, up after 3: one grounded step (2 -> 3)
+    slip_short = (short[:-1] & short[1:]) * 0.05
+    split = slip_by_stance_phase(slip_short, short)
+    np.testing.assert_allclose([split["landing"][0], split["lifting"][0], split["standing"][0]], [0.05, 0.0, 0.0])
+    with pytest.raises(ValueError, match="one more step"):
+        slip_by_stance_phase(slip, contact[:-1])

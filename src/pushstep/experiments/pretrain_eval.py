@@ -111,6 +111,11 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
         "heading_dev_deg": float(res.heading_dev_deg.mean()),
         "foot_sliding_cm": float(res.foot_sliding_cm.mean()),
         "foot_slip_cm": float(res.foot_slip_cm.mean()),  # least-moving sole corner: rolling does not count
+        # where in a stance it slips: first two steps after touchdown, last two before lift-off, the rest
+        "foot_slip_cm_by_phase": {"landing": float(res.foot_slip_landing_cm.mean()),
+                                  "lifting": float(res.foot_slip_lifting_cm.mean()),
+                                  "standing": float((res.foot_slip_cm - res.foot_slip_landing_cm
+                                                     - res.foot_slip_lifting_cm).mean())},
         "kinetic_energy_J": float(res.kinetic_energy_J.mean()),
         "max_push_N": None if best is None else float(np.median(best)),
         "max_push_N_by_angle": None if best is None else {f"{ang:g}": float(v) for ang, v in zip(unique_angles, best)},

@@ -147,6 +147,9 @@ def _eval_summary(args: argparse.Namespace) -> int:
             print(f"{key}: not measured" + (" (eval pretrain --no-max-push)" if key == "max_push_N" else ""))
             continue
         print(f"{key}: {spread['mean']:.1f} {unit} ({spread['min']:.1f}-{spread['max']:.1f})")
+    phases = summary["foot_slip_cm_by_phase"]
+    if phases is not None:
+        print("foot_slip_cm_by_phase: " + ", ".join(f"{phase} {cm:.1f} cm" for phase, cm in phases.items()))
     return 0
 
 

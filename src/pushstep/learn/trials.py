@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pushstep.learn.envs import EnvConfig, PushRecoveryEnv
-from pushstep.physics.measures import feet_crossed, foot_slip_increment
+from pushstep.physics.measures import feet_crossed, foot_slip_per_foot, slip_by_stance_phase
 
 Policy = Callable[[np.ndarray], np.ndarray]
 
@@ -34,6 +34,11 @@ class TrialResults:
     foot_slip_cm: np.ndarray
     """(N,) the same with each foot's least-moving sole corner instead of its ankle
     (:func:`~pushstep.physics.measures.foot_slip_increment`: rolling and pivoting do not count; a lower bound)."""
+    foot_slip_landing_cm: np.ndarray
+    """(N,) the part of ``foot_slip_cm`` in the first two control steps of a stance (a foot skidding as it
+    lands; :func:`~pushstep.physics.measures.slip_by_stance_phase`)."""
+    foot_slip_lifting_cm: np.ndarray
+    """(N,) the part in the last two control steps before a lift-off (dragged as it unloads)."""
     kinetic_energy_J: np.ndarray
     """(N,) sum over control frames (30 Hz) of the total kinetic energy, from push onset to the end."""
     com: np.ndarray
@@ -82,7 +87,9 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
         contact = env.state["foot_contact"].copy()
         heading = np.zeros(n)
         sliding = np.zeros(n)
-        slip = np.zeros(n)
+        slip = np.zeros((steps, n, 2))
+        contacts = np.zeros((steps + 1, n, 2), dtype=bool)
+        contacts[0] = contact
         corners = env.state["sole_corners"].copy()
         energy = np.zeros(n)
         com, vel = np.zeros((steps, n, 3)), np.zeros((steps, n, 3))
@@ -96,7 +103,8 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
                 env.retire(np.flatnonzero(alive & fallen))
             now = env.state["foot_contact"]
             corners_now = env.state["sole_corners"]
-            slip += np.where(alive & ~fallen, foot_slip_increment(corners, corners_now, contact, now), 0.0)
+            slip[t] = np.where((alive & ~fallen)[:, None], foot_slip_per_foot(corners, corners_now, contact, now), 0.0)
+            contacts[t + 1] = now
             corners = corners_now.copy()
             lift_offs += np.sum(contact & ~now, axis=1) * alive
             landed = np.any(now & ~contact, axis=1)
@@ -114,6 +122,8 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
         unstable = env.unstable_resets
     finally:
         env.close()
+    phases = slip_by_stance_phase(slip, contacts)
     return TrialResults(np.asarray(angles, float), np.asarray(forces, float), np.asarray(durations, float), alive,
-                        np.rad2deg(heading), 100.0 * sliding, 100.0 * slip, energy, com, vel, fall_step, lift_offs,
+                        np.rad2deg(heading), 100.0 * sliding, 100.0 * slip.sum(axis=(0, 2)),
+                        100.0 * phases["landing"], 100.0 * phases["lifting"], energy, com, vel, fall_step, lift_offs,
                         crossover_steps, unstable)

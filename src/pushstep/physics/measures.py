@@ -156,8 +156,39 @@ def foot_slip_increment(previous: np.ndarray, current: np.ndarray, contact_befor
     A lower bound on sliding where :func:`foot_sliding_increment` (the ankle's travel) is an upper one: a foot
     rolling onto its toe edge or its heel, or pivoting about a corner, keeps that edge or corner in place while
     its ankle moves; a foot that slides flat moves every corner by the slide."""
+    return foot_slip_per_foot(previous, current, contact_before, contact_now).sum(axis=-1)
+
+
+def foot_slip_per_foot(previous: np.ndarray, current: np.ndarray, contact_before: np.ndarray,
+                       contact_now: np.ndarray) -> np.ndarray:
+    """(N, 2) :func:`foot_slip_increment` per foot."""
     travel = np.linalg.norm(current[..., :2] - previous[..., :2], axis=-1).min(axis=-1)
-    return np.sum(travel * (contact_before & contact_now), axis=-1)
+    return travel * (contact_before & contact_now)
+
+
+def slip_by_stance_phase(slip: np.ndarray, contact: np.ndarray, window: int = 2) -> dict[str, np.ndarray]:
+    """Split each trial's foot slip by where in its stance it happened: ``landing`` (the first ``window``
+    control steps after the foot touched down), ``lifting`` (the last ``window`` steps before it lifted off,
+    unless landing), ``standing`` (the rest, also a first stance that began before the trial). ``slip``
+    (T, N, 2) per-step slip of each foot (step t: from contact[t] to contact[t + 1]), ``contact`` (T + 1, N, 2).
+    Returns (N,) sums per phase; they add up to ``slip.sum((0, 2))``."""
+    steps = slip.shape[0]
+    if contact.shape[0] != steps + 1:
+        raise ValueError(f"contact needs one more step than slip: {contact.shape[0]} vs {steps}")
+    since_down = np.full(contact.shape[1:], np.iinfo(np.int64).max // 2, dtype=np.int64)
+    landing = np.zeros(slip.shape, bool)
+    for t in range(steps):
+        since_down = np.where(contact[t + 1] & ~contact[t], 0, since_down + 1)
+        landing[t] = since_down <= window
+    until_up = np.full(contact.shape[1:], np.iinfo(np.int64).max // 2, dtype=np.int64)
+    lifting = np.zeros(slip.shape, bool)
+    for t in range(steps - 1, -1, -1):
+        lifts = contact[t + 1] & ~contact[t + 2] if t + 2 <= steps else np.zeros_like(contact[0])
+        until_up = np.where(lifts, 1, until_up + 1)
+        lifting[t] = (until_up <= window) & ~landing[t]
+    standing = ~landing & ~lifting
+    return {"landing": (slip * landing).sum(axis=(0, 2)), "lifting": (slip * lifting).sum(axis=(0, 2)),
+            "standing": (slip * standing).sum(axis=(0, 2))}
 
 
 def feet_crossed(sole_centres: np.ndarray, heading: np.ndarray) -> np.ndarray:
