@@ -4,7 +4,7 @@ import numpy as np
 import torch
 
 from pushstep.learn.bench import bench_train
-from pushstep.learn.train import load_config
+from pushstep.learn.train_config import load_config
 
 torch.set_num_threads(1)
 SMOKE = Path(__file__).resolve().parents[1] / "configs" / "pretrain-smoke.toml"

@@ -19,7 +19,8 @@ TINY = dict(total_samples=4 * 8 * 8, steps_per_iter=8, teacher_rollout_samples=6
 @pytest.fixture(scope="module")
 def teacher(tmp_path_factory) -> Path:
     """A smoke-trained policy (8 agents; synthetic references)."""
-    from pushstep.learn.train import load_config, train_pretrain
+    from pushstep.learn.train import train_pretrain
+    from pushstep.learn.train_config import load_config
 
     # synthetic references (no motions folder), as tests/test_train.py's smoke runs
     config = replace(load_config(SMOKE), total_samples=8 * 32, probe_every_iters=1, motions_dir="/nonexistent")
@@ -114,7 +115,8 @@ def test_bad_distill_input_is_one_line_and_exit_2(tmp_path, teacher):
 
 def test_a_distilled_actor_joins_a_checkpoints_critic_with_honest_counters(tmp_path, teacher):
     from pushstep.learn.checkpoint import load_checkpoint
-    from pushstep.learn.train import Trainer, saved_config
+    from pushstep.learn.train import Trainer
+    from pushstep.learn.train_config import saved_config
 
     cfg = DistillConfig(**{**TINY, "total_samples": 2 * 8 * 8})
     distill(cfg, teacher, tmp_path / "run", progress=False)

@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from pushstep.experiments.pretrain_eval import evaluate, load_policy, quiet_stance
-from pushstep.learn.train import load_config, train_pretrain
+from pushstep.learn.train import train_pretrain
+from pushstep.learn.train_config import load_config
 
 torch.set_num_threads(1)
 SMOKE = Path(__file__).resolve().parents[1] / "configs" / "pretrain-smoke.toml"

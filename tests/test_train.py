@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from pushstep.learn.train import config_to_toml, load_config, saved_config, train_pretrain
+from pushstep.learn.train import train_pretrain
+from pushstep.learn.train_config import config_to_toml, load_config, saved_config
 
 torch.set_num_threads(1)
 SMOKE = Path(__file__).resolve().parents[1] / "configs" / "pretrain-smoke.toml"

@@ -10,7 +10,8 @@ import pytest
 import torch
 
 from pushstep.learn.features import qpos_link_poses
-from pushstep.learn.train import load_config, train_pretrain
+from pushstep.learn.train import train_pretrain
+from pushstep.learn.train_config import load_config
 from pushstep.learn.turn_probe import turn_clip, turning_scores
 from pushstep.motion.synth import clip_paths, load_dataset
 

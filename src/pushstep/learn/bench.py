@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from pushstep.learn.train import TrainConfig, Trainer, load_config, slow_bf16_note
+from pushstep.learn.train import Trainer
+from pushstep.learn.train_config import TrainConfig, load_config, slow_bf16_note
 
 SHIPPED_CONFIG = Path(__file__).resolve().parents[3] / "policies" / "pretrain.toml"
 """The full training config of the shipped policy (written by ``train ship``): the default benchmark."""

@@ -8,11 +8,11 @@ an exit code; a ValueError propagates to ``pushstep.cli.main``, which makes it e
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
 
 
 def _train_pretrain(args: argparse.Namespace) -> int:
-    from pushstep.learn.train import load_config, train_pretrain
+    from pushstep.learn.train import train_pretrain
+    from pushstep.learn.train_config import load_config
 
     train_pretrain(load_config(args.config), args.out, resume=args.resume, init_from=args.init_from,
                    actor_from=args.actor_from)

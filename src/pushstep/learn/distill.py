@@ -110,7 +110,7 @@ RESUME_MAY_CHANGE = ("total_samples", "lr", "updates_per_iter", "minibatch_size"
 
 def load_distill_config(path: str | Path | None) -> DistillConfig:
     """A TOML distill config (missing keys keep their defaults; unknown keys are an error)."""
-    from pushstep.learn.train import read_toml
+    from pushstep.learn.train_config import read_toml
 
     if path is None:
         return DistillConfig()
@@ -161,7 +161,8 @@ class Distiller:
 
     def __init__(self, config: DistillConfig, teacher_path: str | Path):
         from pushstep.experiments.pretrain_eval import load_policy
-        from pushstep.learn.train import TrainConfig, config_from_dict, load_reference
+        from pushstep.learn.train import load_reference
+        from pushstep.learn.train_config import TrainConfig, config_from_dict
 
         self.config = cfg = config
         torch.set_num_threads(cfg.torch_threads)
@@ -309,7 +310,8 @@ class Distiller:
     def policy_payload(self) -> dict[str, Any]:
         """A ``policy.pt`` like the trainer's: the student, the teacher's env and training config, and counters
         that add this run's samples and hours to the teacher's."""
-        from pushstep.learn.train import config_to_toml, humanoid_digest
+        from pushstep.learn.train import humanoid_digest
+        from pushstep.learn.train_config import config_to_toml
 
         teacher = self.teacher_payload
         train_config = replace(self.train_config, actor=self.student.config)
@@ -335,7 +337,7 @@ def distill_loss(student: Actor, obs: torch.Tensor, labels: torch.Tensor) -> tor
 
 
 def distill_config_toml(config: DistillConfig) -> str:
-    from pushstep.learn.train import config_to_toml
+    from pushstep.learn.train_config import config_to_toml
 
     return config_to_toml(config)
 

@@ -17,7 +17,7 @@ import torch
 from pushstep.learn.discriminator import Discriminator
 from pushstep.learn.features import reference_windows
 from pushstep.learn.envs import DISC_FRAMES
-from pushstep.learn.train import config_from_dict
+from pushstep.learn.train_config import config_from_dict
 
 DEFAULT_RATES_DEG_S = (0.0, 15.0, 30.0, 60.0, 90.0)
 
