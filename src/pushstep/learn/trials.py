@@ -103,8 +103,9 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
                 env.retire(np.flatnonzero(alive & fallen))
             now = env.state["foot_contact"]
             corners_now = env.state["sole_corners"]
-            slip[t] = np.where((alive & ~fallen)[:, None], foot_slip_per_foot(corners, corners_now, contact, now), 0.0)
-            contacts[t + 1] = now
+            live = (alive & ~fallen)[:, None]
+            slip[t] = np.where(live, foot_slip_per_foot(corners, corners_now, contact, now), 0.0)
+            contacts[t + 1] = np.where(live, now, contacts[t])  # held from the fall on: no lift-off at the fall
             corners = corners_now.copy()
             lift_offs += np.sum(contact & ~now, axis=1) * alive
             landed = np.any(now & ~contact, axis=1)
