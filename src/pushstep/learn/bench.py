@@ -12,11 +12,13 @@ from typing import Any
 import numpy as np
 import torch
 
+from pushstep.experiments.pretrain_eval import DEFAULT_POLICY
 from pushstep.learn.train import Trainer
 from pushstep.learn.train_config import TrainConfig, load_config, slow_bf16_note
 
-SHIPPED_CONFIG = Path(__file__).resolve().parents[3] / "policies" / "pretrain.toml"
-"""The full training config of the shipped policy (written by ``train ship``): the default benchmark."""
+SHIPPED_CONFIG = DEFAULT_POLICY.with_suffix(".toml")
+"""The full training config of the shipped policy (``train ship`` writes it beside the policy): the default
+benchmark."""
 
 
 def raw_physics_samples_per_s(trainer: Trainer, steps: int, threads: bool = True) -> float:
@@ -87,7 +89,8 @@ def bench_config(config: TrainConfig | str | Path | None) -> TrainConfig:
 def bench_train(config: TrainConfig | str | Path | None = None, iterations: int = 20, warmup: int = 1) -> dict[str, Any]:
     """Run ``warmup`` + ``iterations`` training iterations of ``config`` (default: the shipped policy's
     training config, :data:`SHIPPED_CONFIG`, or the built-in defaults where there is none) and time them.
-    Raw physics is timed just before and just after (the machine is shared and its speed drifts: six iterations and one short raw burst gave ratios from 0.24 to 0.44 in one hour).
+    Raw physics is timed just before and just after (the machine is shared and its speed drifts: six iterations
+    and one short raw burst gave ratios from 0.24 to 0.44 in one hour).
 
     ``cpu_us_per_sample`` (process CPU time over the timed iterations) and ``cores_busy`` tell work from
     waiting; ``physics_thread_speedup`` is raw physics on the scene threads over the same scenes stepped one

@@ -172,7 +172,8 @@ def _eval_turnback(args: argparse.Namespace) -> int:
 
 
 def add_bench_train_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    parser.add_argument("--config", default=None, help="TOML config (default: the shipped policy's, policies/pretrain.toml)")
+    parser.add_argument("--config", default=None,
+                        help="TOML config (default: the shipped policy's, policies/pretrain.toml)")
     parser.add_argument("--iterations", type=int, default=20)
     parser.add_argument("--json", default=None, help="results file")
     return parser
