@@ -23,6 +23,8 @@ def test_step_shapes_time_out_and_bootstrap_obs():
         obs, rew, term, trunc, info = env.step(np.zeros((4, env.act_dim)))
         assert rew.shape == (4, 2) and np.isfinite(rew).all()
         assert info["disc_windows"].shape[:2] == (4, 5)
+        assert info["quality_terms"].shape == (4, 3)  # the quality column is the mean of its terms
+        np.testing.assert_allclose(info["quality_terms"].mean(axis=1), rew[:, 1], rtol=1e-6)
         truncated_any |= trunc.any()
     assert truncated_any and not term.any()
     assert (env.episode_step == 0).all()  # auto-reset after the time-out

@@ -82,6 +82,31 @@ def test_widened_networks_compute_what_the_old_ones_did():
     assert any(tuple(m.shape) == (8, 8) and torch.all(m[:, 6:] == 0) for m in moments)
 
 
+def test_a_split_value_head_predicts_the_whole_for_each_part_and_keeps_the_other_heads():
+    from pushstep.learn.widen import split_value_head
+
+    torch.manual_seed(0)
+    old = MultiCritic(6, 3, CriticConfig(hidden=(8, 8)))
+    old.update_return_stats(torch.randn(40, 3) * torch.tensor([1.0, 5.0, 2.0]) + 3)
+    opt = torch.optim.Adam(old.parameters(), lr=1e-3)
+    old(torch.randn(4, 6)).square().sum().backward()
+    opt.step()
+    state, opt_state = split_value_head(old.state_dict(), opt.state_dict(), head=1, copies=3)
+    new = MultiCritic(6, 5, CriticConfig(hidden=(8, 8)))
+    new.load_state_dict(state)
+    new_opt = torch.optim.Adam(new.parameters(), lr=1e-3)
+    new_opt.load_state_dict(opt_state)
+    obs = torch.randn(7, 6)
+    before, after = old.value(obs), new.value(obs)
+    torch.testing.assert_close(after[:, [0, 4]], before[:, [0, 2]])
+    for k in (1, 2, 3):
+        torch.testing.assert_close(after[:, k], before[:, 1])
+    moments = {tuple(m["exp_avg"].shape) for m in new_opt.state_dict()["state"].values()}
+    assert (5, 8) in moments and (5,) in moments
+    with pytest.raises(ValueError, match="out of range"):
+        split_value_head(old.state_dict(), opt.state_dict(), head=3, copies=2)
+
+
 @pytest.mark.parametrize("layer", [0, 1])
 def test_bf16_layers_round_only_to_bfloat16_precision_and_train_float32_weights(layer):
     torch.manual_seed(0)

@@ -68,6 +68,20 @@ def test_quality_terms_and_total():
     np.testing.assert_allclose(total, [0.6 + 0.4 + 0.2, 0.0])
 
 
+def test_each_quality_term_sees_only_its_own_fault():
+    cfg = R.RewardConfig()
+    zeros = np.zeros(4)
+    sliding = np.array([0.0, 0.02, 0.0, 0.0])
+    turn = np.array([0.0, 0.0, 0.5, 0.0])
+    energy = np.array([0.0, 0.0, 0.0, 30.0])
+    terms = R.quality_terms(sliding, turn, zeros, energy, cfg)
+    assert terms.shape == (4, len(R.QUALITY_TERMS))
+    faulty = np.array([[False] * 3, [True, False, False], [False, True, False], [False, False, True]])
+    np.testing.assert_allclose(terms[~faulty], 1.0)
+    np.testing.assert_allclose(terms[faulty], [np.exp(-2.0), R.r_heading(np.array([0.5]), cfg)[0], np.exp(-1.5)])
+    np.testing.assert_allclose(R.r_quality(sliding, turn, zeros, energy, cfg), terms.mean(axis=1))
+
+
 def test_wide_heading_term_keeps_a_gradient_where_the_narrow_one_is_flat():
     narrow, wide = R.RewardConfig(), R.RewardConfig(heading_wide_share=0.5)
     turns = np.deg2rad([0.0, 90.0, 100.0, 170.0, 180.0])

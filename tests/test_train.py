@@ -7,6 +7,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -131,6 +132,41 @@ def test_init_from_a_run_without_turn_features_widens_its_discriminator(tmp_path
     assert new.shape == (old.shape[0], old.shape[1] + 5 * 2)
     norm = torch.load(tmp_path / "b" / "checkpoint.pt", weights_only=False)["disc"]["input_norm.var"].reshape(5, -1)
     assert torch.all(norm[:, -2:] < 0.5)  # the sway clips hardly turn: not the identity's unit variance
+
+
+def test_split_quality_columns_weigh_up_to_eq1():
+    from pushstep.learn.rewards import total_reward
+    from pushstep.learn.train import column_weights, reward_columns
+
+    split = replace(smoke(), split_quality=True)
+    assert reward_columns(split) == ("imitation", "balance", "foot", "heading", "effort")
+    rng = np.random.default_rng(0)
+    imit, balance, terms = rng.uniform(-1, 1, 6), rng.uniform(0, 1, 6), rng.uniform(0, 1, (6, 3))
+    columns = np.column_stack([0.5 * (imit + 1), balance, terms])
+    np.testing.assert_allclose(columns @ np.asarray(column_weights(split)),
+                               total_reward(imit, balance, terms.mean(axis=1), split.reward_weights))
+    assert column_weights(smoke()) == tuple(smoke().reward_weights)
+
+
+def test_init_from_a_one_quality_head_run_splits_its_critic_head(tmp_path, capsys):
+    plain = smoke(8 * 32)
+    a = train_pretrain(plain, tmp_path / "a", progress=False)
+    split = replace(plain, total_samples=a["samples"] + 8 * 32, split_quality=True)
+    b = train_pretrain(split, tmp_path / "b", progress=False, init_from=tmp_path / "a" / "checkpoint.pt")
+    assert "start as copies" in capsys.readouterr().out
+    critic = torch.load(tmp_path / "b" / "checkpoint.pt", weights_only=False)["critic"]
+    assert critic["value_head.weight"].shape[0] == 5
+    assert b["samples"] == a["samples"] + 8 * 32
+    from pushstep.learn.train import Trainer
+
+    trainer = Trainer(split)
+    try:
+        trainer.load_state_dict(torch.load(tmp_path / "b" / "checkpoint.pt", weights_only=False))
+        stats = trainer.iteration()
+    finally:
+        trainer.close()
+    assert stats["reward/quality"] == pytest.approx(np.mean([stats["reward/foot"], stats["reward/heading"],
+                                                             stats["reward/effort"]]))
 
 
 def test_saved_config_keeps_the_behaviour_of_runs_older_than_a_key():

@@ -6,7 +6,8 @@ reward is one numpy expression over agents. Scenes are stepped in a thread pool:
 release the GIL, so two scenes use two cores.
 
 Reward columns returned by :meth:`PushRecoveryEnv.step` are ``REWARD_NAMES`` (balance, quality); the
-trainer adds the imitation column from the discriminator, which reads ``info["disc_windows"]``.
+trainer adds the imitation column from the discriminator, which reads ``info["disc_windows"]``, and may split
+quality into its terms, ``info["quality_terms"]``.
 """
 from __future__ import annotations
 
@@ -498,12 +499,14 @@ class PushRecoveryEnv:
         sliding = foot_sliding_increment(self.prev_feet, s["foot_pos"], self.prev_contact, s["foot_contact"])
         internal = R.internal_kinetic_energy(s["kinetic_energy"], self.mass, s["com_vel"])
         # self.state is the state this step started from (for agents reset last step: their fresh start)
-        quality = R.r_quality(sliding, s["heading"], self.heading0, internal, rc, self.state["heading"])
+        terms = R.quality_terms(sliding, s["heading"], self.heading0, internal, rc, self.state["heading"])
+        quality = terms.mean(axis=1)
         fallen = (s["head_height"] < FALL_HEAD_HEIGHT_M) | s["nonfoot_ground"]
         heading_dev = np.abs(np.angle(np.exp(1j * (s["heading"] - self.heading0))))
         measures = {"com": s["com"] - np.c_[self.origin, np.zeros(self.n)], "com_velocity": s["com_vel"],
                     "kinetic_energy": s["kinetic_energy"], "sliding_m": sliding, "heading_dev": heading_dev,
-                    "fallen": fallen, "balance": balance, "quality": quality, "foot_contact": s["foot_contact"]}
+                    "fallen": fallen, "balance": balance, "quality": quality, "quality_terms": terms,
+                    "foot_contact": s["foot_contact"]}
         return np.stack([balance, quality], axis=1).astype(np.float32), measures
 
     # ----- curriculum --------------------------------------------------------------------------

@@ -93,20 +93,30 @@ def r_heading(turn: np.ndarray, cfg: RewardConfig = RewardConfig()) -> np.ndarra
     return (1.0 - w) * np.exp(-np.abs(turn) / cfg.heading_scale_rad) + w * 0.5 * (1.0 + np.cos(turn))
 
 
-def r_quality(sliding_m: np.ndarray, heading: np.ndarray, heading0: np.ndarray, internal_energy: np.ndarray,
-              cfg: RewardConfig = RewardConfig(), previous_heading: np.ndarray | None = None) -> np.ndarray:
-    """r_quality = (r_foot + r_heading + r_effort) / 3 in [0, 1], with r_foot = exp(-sliding / s_f),
-    :func:`r_heading` of the turn d = wrap(heading - heading0), r_effort = exp(-KE_internal / s_e).
+QUALITY_TERMS = ("foot", "heading", "effort")
+"""The columns of :func:`quality_terms`, in order."""
+
+
+def quality_terms(sliding_m: np.ndarray, heading: np.ndarray, heading0: np.ndarray, internal_energy: np.ndarray,
+                  cfg: RewardConfig = RewardConfig(), previous_heading: np.ndarray | None = None) -> np.ndarray:
+    """(N, 3) the terms of r_quality, ``QUALITY_TERMS``: r_foot = exp(-sliding / s_f), :func:`r_heading` of the
+    turn d = wrap(heading - heading0), r_effort = exp(-KE_internal / s_e), each in [0, 1].
 
     With ``heading_progress_weight`` k > 0 and the ``previous_heading`` of the step's start, r_heading gains the
-    shaping k (discount r_heading(d) - r_heading(d_before)) (then r_quality may leave [0, 1])."""
+    shaping k (discount r_heading(d) - r_heading(d_before)) (then it may leave [0, 1])."""
     r_foot = np.exp(-sliding_m / cfg.foot_slide_scale_m)
     heading_term = r_heading(heading - heading0, cfg)
     if cfg.heading_progress_weight > 0 and previous_heading is not None:
         before = r_heading(previous_heading - heading0, cfg)
         heading_term = heading_term + cfg.heading_progress_weight * (cfg.discount * heading_term - before)
     r_effort = np.exp(-internal_energy / cfg.effort_scale_J)
-    return (r_foot + heading_term + r_effort) / 3.0
+    return np.stack([r_foot, heading_term, r_effort], axis=1)
+
+
+def r_quality(sliding_m: np.ndarray, heading: np.ndarray, heading0: np.ndarray, internal_energy: np.ndarray,
+              cfg: RewardConfig = RewardConfig(), previous_heading: np.ndarray | None = None) -> np.ndarray:
+    """r_quality = (r_foot + r_heading + r_effort) / 3, the mean of :func:`quality_terms`."""
+    return quality_terms(sliding_m, heading, heading0, internal_energy, cfg, previous_heading).mean(axis=1)
 
 
 def imitation_column(r_imit: np.ndarray) -> np.ndarray:

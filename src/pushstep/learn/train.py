@@ -1,7 +1,7 @@
 """Stage-1 pretraining (paper section 3.2): ICCGAN discriminator + multi-critic PPO on the push env.
 
-Reward columns (critic heads): imitation (r_imit + 1) / 2, balance, quality; Eq. 1's weights combine
-their standardised advantages. One process: the env's scenes step on their own threads; with
+Reward columns (critic heads): imitation (r_imit + 1) / 2, balance, quality (or, with ``split_quality``, its
+three terms); Eq. 1's weights combine their standardised advantages. One process: the env's scenes step on their own threads; with
 ``overlap_update`` the next batch is collected in a background thread while torch updates on this one.
 
 Run: ``python -m pushstep.learn.train --config configs/pretrain.toml --out runs/pretrain [--resume]``.
@@ -37,13 +37,29 @@ from pushstep.learn.smoothness import interior_steps, quiet_steps
 from pushstep.learn.normalizer import batch_moments
 from pushstep.learn.reference_states import (ReferenceStates, clip_heading_reference, clip_states, reference_states,
                                              yaw_of_quat)
+from pushstep.learn.rewards import QUALITY_TERMS
 from pushstep.learn.train_config import (RESUME_MAY_CHANGE, TrainConfig, config_to_toml, load_config,
                                         saved_config, slow_bf16_note, with_resumable_keys)
 from pushstep.learn.trials import grid, run_trials
-from pushstep.learn.widen import (FIRST_LAYER, widen_adam_state, widen_network_state, widen_window_adam_state,
-                                  widen_window_state)
+from pushstep.learn.widen import (FIRST_LAYER, split_value_head, widen_adam_state, widen_network_state,
+                                  widen_window_adam_state, widen_window_state)
 
 COLUMNS = ("imitation", "balance", "quality")
+SPLIT_COLUMNS = ("imitation", "balance") + QUALITY_TERMS
+"""Columns with ``TrainConfig.split_quality``: r_quality's terms in place of their mean."""
+
+
+def reward_columns(config: TrainConfig) -> tuple[str, ...]:
+    """The reward columns (critic heads) of a run."""
+    return SPLIT_COLUMNS if config.split_quality else COLUMNS
+
+
+def column_weights(config: TrainConfig) -> tuple[float, ...]:
+    """Eq. 1's weights per reward column: w_q split evenly over the quality terms where they are columns."""
+    w_i, w_g, w_q = config.reward_weights
+    if not config.split_quality:
+        return (w_i, w_g, w_q)
+    return (w_i, w_g) + (w_q / len(QUALITY_TERMS),) * len(QUALITY_TERMS)
 
 
 def humanoid_digest() -> str:
@@ -85,7 +101,7 @@ class Rollout:
     actions: np.ndarray
     """(T, N, act_dim) actions taken."""
     rewards: np.ndarray
-    """(T, N, 3) reward columns (imitation, balance, quality)."""
+    """(T, N, K) reward columns (:func:`reward_columns`: imitation, balance, quality or its terms)."""
     fell: np.ndarray
     """(T, N) the step ended the episode: a fall, or a turn past EnvConfig.heading_limit_deg."""
     cut: np.ndarray
@@ -123,10 +139,11 @@ class Trainer:
         self.real, starts, self.reference_source = load_reference(cfg)
         self.env = PushRecoveryEnv(cfg.env, seed=cfg.seed, reference=starts)
         self.actor = Actor(self.env.obs_dim, self.env.act_dim, cfg.actor)
-        self.critic = MultiCritic(self.env.obs_dim, len(COLUMNS), cfg.critic)
+        self.columns = reward_columns(cfg)
+        self.critic = MultiCritic(self.env.obs_dim, len(self.columns), cfg.critic)
         self.disc = Discriminator(self.real.shape[-1], DISC_FRAMES, cfg.disc)
         self.disc_opt = adam(self.disc.parameters(), cfg.disc_lr)
-        self.ppo = PPOUpdater(self.actor, self.critic, cfg.reward_weights, cfg.ppo,
+        self.ppo = PPOUpdater(self.actor, self.critic, column_weights(cfg), cfg.ppo,
                               obs_mirror=observation_mirror(OBS_FRAMES, cfg.env.observe_heading))
         self.obs = self.env.reset()
         self.action_gen = torch.Generator().manual_seed(cfg.seed + 1)
@@ -209,7 +226,7 @@ class Trainer:
         """``state`` with its actor and critic grown by the heading features, where the source run did not
         observe the heading and this one does, and its discriminator grown by the turn features, where the
         source's windows lack them and this run's have them (:mod:`pushstep.learn.widen`)."""
-        state = self._disc_widened(state, source)
+        state = self._disc_widened(self._quality_split(state, source), source)
         source_observes = saved_config(state["config"]).env.observe_heading
         if source_observes or not self.config.env.observe_heading:
             return state
@@ -224,6 +241,17 @@ class Trainer:
         print(f"note: {source} did not observe the heading; its actor and critic get {HEADING_FEATURES} zero-weight "
               f"inputs for it", flush=True)
         return out
+
+    def _quality_split(self, state: dict[str, Any], source: str) -> dict[str, Any]:
+        """``state`` with its critic's quality head copied to one head per quality term, where the source run had
+        one quality head and this one splits it (``split_quality``)."""
+        if saved_config(state["config"]).split_quality or not self.config.split_quality:
+            return state
+        critic, critic_opt = split_value_head(state["critic"], state["critic_opt"], COLUMNS.index("quality"),
+                                              len(QUALITY_TERMS))
+        print(f"note: {source} had one quality critic head; its {', '.join(QUALITY_TERMS)} heads start as copies "
+              f"of it", flush=True)
+        return dict(state, critic=critic, critic_opt=critic_opt)
 
     def _disc_widened(self, state: dict[str, Any], source: str) -> dict[str, Any]:
         if saved_config(state["config"]).env.disc_heading or not self.config.env.disc_heading:
@@ -276,7 +304,7 @@ class Trainer:
         t0 = time.perf_counter()
         ro = Rollout(obs=np.empty((steps + 1, n, env.obs_dim), np.float32),
                      actions=np.empty((steps, n, env.act_dim), np.float32),
-                     rewards=np.zeros((steps, n, len(COLUMNS)), np.float32), fell=np.zeros((steps, n), bool),
+                     rewards=np.zeros((steps, n, len(self.columns)), np.float32), fell=np.zeros((steps, n), bool),
                      cut=np.zeros((steps, n), bool), fake=np.empty((steps, n) + self.real.shape[1:], np.float32),
                      com_speed=np.empty((steps, n), np.float32), double_support=np.empty((steps, n), bool))
         for t in range(steps):
@@ -288,7 +316,11 @@ class Trainer:
             p0 = time.perf_counter()
             self.obs, r, ro.fell[t], ro.cut[t], info = env.step(ro.actions[t])
             ro.physics_s += time.perf_counter() - p0
-            ro.rewards[t, :, 1:] = r
+            if self.config.split_quality:
+                ro.rewards[t, :, 1] = r[:, 0]
+                ro.rewards[t, :, 2:] = info["quality_terms"]
+            else:
+                ro.rewards[t, :, 1:] = r
             ro.fake[t] = info["disc_windows"]
             ro.com_speed[t] = np.hypot(info["com_velocity"][:, 0], info["com_velocity"][:, 1])
             ro.double_support[t] = info["foot_contact"].all(axis=1)
@@ -362,8 +394,10 @@ class Trainer:
         elapsed = now - self._last_done if self._last_done is not None else ro.collect_s + update_s
         self._last_done = now
         self.wall_s += elapsed
-        out = {f"reward/{c}": float(raw_mean[k]) for k, c in enumerate(COLUMNS)}
-        out.update({"reward/total": float((raw_mean * np.asarray(cfg.reward_weights, np.float32)).sum()),
+        out = {f"reward/{c}": float(raw_mean[k]) for k, c in enumerate(self.columns)}
+        if cfg.split_quality:
+            out["reward/quality"] = float(raw_mean[2:].mean())
+        out.update({"reward/total": float((raw_mean * np.asarray(column_weights(cfg), np.float32)).sum()),
                     "episode/fall_rate_per_step": float(ro.fell.mean()),
                     "episode/turned_out_per_step": ro.turned / ro.fell.size,
                     "episode/unstable_resets": float(self.env.unstable_resets), "curriculum/force_max_N": ro.force_max,

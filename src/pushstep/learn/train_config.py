@@ -66,6 +66,12 @@ class TrainConfig:
     """Discriminator steps per iteration."""
     reward_weights: tuple[float, float, float] = WEIGHTS
     """Eq. 1 weights (imitation, balance, quality)."""
+    split_quality: bool = False
+    """Give r_quality's three terms (foot, heading, effort) a critic head each, weighted w_q / 3, so that each
+    term's advantage is standardised on its own (as imitation's and balance's are); the total reward of Eq. 1
+    is unchanged. False: one quality head. Where r_foot barely varies next to r_effort, one standardised
+    quality advantage carries little of the sliding. A run may take a one-head checkpoint with ``--init-from``
+    (its quality head is copied to the three)."""
     overlap_update: bool = True
     """Collect the next batch in a background thread while the networks update on this one (the data is then
     one update old). False: collect, then update."""

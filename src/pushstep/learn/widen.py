@@ -6,7 +6,8 @@ normaliser the identity (mean 0, variance 1). The widened network computes exact
 until training moves the new weights. The normaliser's sample count is shared by all features, so after a
 long run the appended features keep those unit statistics: fine for bounded features such as a cos/sin pair.
 The discriminator's windows grow the same way, by features appended to every frame (``env.disc_heading``):
-:func:`widen_window_state`.
+:func:`widen_window_state`. A critic's output grows by :func:`split_value_head`, one head becoming several
+(``split_quality``).
 """
 from __future__ import annotations
 
@@ -38,26 +39,26 @@ def widen_network_state(state: dict[str, torch.Tensor], new_dim: int) -> dict[st
 def widen_adam_state(optimizer_state: dict[str, Any], first_layer_shape: tuple[int, int], new_dim: int) -> dict[str, Any]:
     """Copy of an Adam ``state_dict`` with the moments of the first layer (the parameter of shape
     ``first_layer_shape``) padded with zeros to ``new_dim`` inputs; learning rates and step counts kept."""
-    return _pad_first_layer_moments(optimizer_state, first_layer_shape, lambda value: torch.cat(
+    return _map_moments(optimizer_state, first_layer_shape, lambda value: torch.cat(
         [value, value.new_zeros(value.shape[0], new_dim - value.shape[1])], dim=1))
 
 
-def _pad_first_layer_moments(optimizer_state: dict[str, Any], first_layer_shape: tuple[int, int],
-                             pad: Callable[[torch.Tensor], torch.Tensor]) -> dict[str, Any]:
-    """Copy of an Adam ``state_dict`` whose first-layer moments (the one entry of ``first_layer_shape``) are
-    replaced by ``pad(moment)``."""
+def _map_moments(optimizer_state: dict[str, Any], shape: tuple[int, ...],
+                 pad: Callable[[torch.Tensor], torch.Tensor]) -> dict[str, Any]:
+    """Copy of an Adam ``state_dict`` whose moments of the one parameter of ``shape`` are replaced by
+    ``pad(moment)``."""
     out = copy.deepcopy(optimizer_state)
     if not out["state"]:
         return out  # never stepped: no moments to pad
     found = 0
     for moments in out["state"].values():
-        if tuple(moments["exp_avg"].shape) != tuple(first_layer_shape):
+        if tuple(moments["exp_avg"].shape) != tuple(shape):
             continue
         found += 1
         for key in ("exp_avg", "exp_avg_sq"):
             moments[key] = pad(moments[key])
     if found != 1:
-        raise ValueError(f"widen: expected one optimiser entry of shape {tuple(first_layer_shape)}, found {found}")
+        raise ValueError(f"widen: expected one optimiser entry of shape {tuple(shape)}, found {found}")
     return out
 
 def _spread(value: torch.Tensor, window: int, old_frame: int, new_frame: int, fill: float) -> torch.Tensor:
@@ -91,5 +92,27 @@ def widen_window_adam_state(optimizer_state: dict[str, Any], first_layer_shape: 
     """:func:`widen_adam_state` for :func:`widen_window_state`: the first layer's moments get zeros for the
     features appended to every frame."""
     old_frame = first_layer_shape[1] // window
-    return _pad_first_layer_moments(optimizer_state, first_layer_shape,
+    return _map_moments(optimizer_state, first_layer_shape,
                                     lambda value: _spread(value, window, old_frame, new_frame, 0.0))
+
+
+VALUE_HEAD = "value_head"
+"""State-dict prefix of :class:`~pushstep.learn.nets.MultiCritic`'s output layer."""
+
+
+def split_value_head(state: dict[str, torch.Tensor], optimizer_state: dict[str, Any], head: int,
+                     copies: int) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
+    """Copies of a ``MultiCritic`` ``state_dict`` and its Adam state in which value head ``head`` becomes
+    ``copies`` identical heads in its place (weights, return statistics and moments copied), the other
+    heads kept in order: a reward column split into terms starts with each term predicting the whole."""
+    weight, bias = state[f"{VALUE_HEAD}.weight"], state[f"{VALUE_HEAD}.bias"]
+    if not 0 <= head < weight.shape[0]:
+        raise ValueError(f"split_value_head: head {head} out of range for {weight.shape[0]} heads")
+    rows = torch.tensor(list(range(head)) + [head] * copies + list(range(head + 1, weight.shape[0])))
+    out = dict(state)
+    out[f"{VALUE_HEAD}.weight"], out[f"{VALUE_HEAD}.bias"] = weight[rows].clone(), bias[rows].clone()
+    for key in ("return_norm.mean", "return_norm.var"):
+        out[key] = state[key][rows].clone()
+    opt = _map_moments(optimizer_state, tuple(weight.shape), lambda m: m[rows].clone())
+    opt = _map_moments(opt, tuple(bias.shape), lambda m: m[rows].clone())
+    return out, opt
