@@ -1,8 +1,9 @@
 """Stage-1 pretraining (paper section 3.2): ICCGAN discriminator + multi-critic PPO on the push env.
 
 Reward columns (critic heads): imitation (r_imit + 1) / 2, balance, quality (or, with ``split_quality``, its
-three terms); Eq. 1's weights combine their standardised advantages. One process: the env's scenes step on their own threads; with
-``overlap_update`` the next batch is collected in a background thread while torch updates on this one.
+three terms); Eq. 1's weights combine their standardised advantages. One process: the env's scenes step on
+their own threads; with ``overlap_update`` the next batch is collected in a background thread while torch
+updates on this one.
 
 Run: ``python -m pushstep.learn.train --config configs/pretrain.toml --out runs/pretrain [--resume]``.
 """

@@ -44,9 +44,9 @@ def widen_adam_state(optimizer_state: dict[str, Any], first_layer_shape: tuple[i
 
 
 def _map_moments(optimizer_state: dict[str, Any], shape: tuple[int, ...],
-                 pad: Callable[[torch.Tensor], torch.Tensor]) -> dict[str, Any]:
+                 change: Callable[[torch.Tensor], torch.Tensor]) -> dict[str, Any]:
     """Copy of an Adam ``state_dict`` whose moments of the one parameter of ``shape`` are replaced by
-    ``pad(moment)``."""
+    ``change(moment)``."""
     out = copy.deepcopy(optimizer_state)
     if not out["state"]:
         return out  # never stepped: no moments to pad
@@ -56,7 +56,7 @@ def _map_moments(optimizer_state: dict[str, Any], shape: tuple[int, ...],
             continue
         found += 1
         for key in ("exp_avg", "exp_avg_sq"):
-            moments[key] = pad(moments[key])
+            moments[key] = change(moments[key])
     if found != 1:
         raise ValueError(f"widen: expected one optimiser entry of shape {tuple(shape)}, found {found}")
     return out
