@@ -32,6 +32,20 @@ def test_step_shapes_time_out_and_bootstrap_obs():
     env.close()
 
 
+def test_quality_column_weighs_its_terms_by_the_configured_shares():
+    from pushstep.learn.rewards import RewardConfig
+
+    shares = np.array([0.35, 0.5, 0.15])
+    env = small_env(rewards=RewardConfig(quality_shares=tuple(shares)))
+    env.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(5):  # random actions: every term below 1 somewhere, so the shares matter
+        _, rew, _, _, info = env.step(rng.uniform(-0.5, 0.5, (4, env.act_dim)))
+        np.testing.assert_allclose(info["quality_terms"] @ shares, rew[:, 1], rtol=1e-6)
+    assert not np.allclose(info["quality_terms"].mean(axis=1), rew[:, 1])
+    env.close()
+
+
 def test_zero_action_holds_neutral_and_balance_reward_near_max():
     env = small_env(no_push_probability=1.0, joint_noise_rad=0.0)
     env.reset()

@@ -82,6 +82,22 @@ def test_each_quality_term_sees_only_its_own_fault():
     np.testing.assert_allclose(R.r_quality(sliding, turn, zeros, energy, cfg), terms.mean(axis=1))
 
 
+def test_quality_shares_weigh_the_terms_and_keep_a_perfect_score_at_one():
+    shares = (0.35, 0.5, 0.15)
+    cfg = R.RewardConfig(quality_shares=shares)
+    sliding, turn, energy = np.array([0.0, 0.02, 0.0, 0.0]), np.array([0.0, 0.0, 0.5, 0.0]), np.array([0, 0, 0, 30.0])
+    terms = R.quality_terms(sliding, turn, np.zeros(4), energy, cfg)
+    quality = R.r_quality(sliding, turn, np.zeros(4), energy, cfg)
+    np.testing.assert_allclose(quality[0], 1.0)
+    np.testing.assert_allclose(1.0 - quality[1:], np.asarray(shares) * (1.0 - np.diag(terms[1:])))
+
+
+@pytest.mark.parametrize("shares", [(0.5, 0.5, 0.5), (1.2, -0.1, -0.1), (0.5, 0.5), (np.nan, 0.5, 0.5)])
+def test_quality_shares_must_be_three_non_negative_shares_of_one(shares):
+    with pytest.raises(ValueError, match="quality_shares"):
+        R.RewardConfig(quality_shares=shares)
+
+
 def test_wide_heading_term_keeps_a_gradient_where_the_narrow_one_is_flat():
     narrow, wide = R.RewardConfig(), R.RewardConfig(heading_wide_share=0.5)
     turns = np.deg2rad([0.0, 90.0, 100.0, 170.0, 180.0])

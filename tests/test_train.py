@@ -146,6 +146,10 @@ def test_split_quality_columns_weigh_up_to_eq1():
     np.testing.assert_allclose(columns @ np.asarray(column_weights(split)),
                                total_reward(imit, balance, terms.mean(axis=1), split.reward_weights))
     assert column_weights(smoke()) == tuple(smoke().reward_weights)
+    shares = (0.35, 0.5, 0.15)
+    weighted = replace(split, env=replace(split.env, rewards=replace(split.env.rewards, quality_shares=shares)))
+    np.testing.assert_allclose(columns @ np.asarray(column_weights(weighted)),
+                               total_reward(imit, balance, terms @ np.asarray(shares), split.reward_weights))
 
 
 def test_init_from_a_one_quality_head_run_splits_its_critic_head(tmp_path, capsys):

@@ -500,7 +500,7 @@ class PushRecoveryEnv:
         internal = R.internal_kinetic_energy(s["kinetic_energy"], self.mass, s["com_vel"])
         # self.state is the state this step started from (for agents reset last step: their fresh start)
         terms = R.quality_terms(sliding, s["heading"], self.heading0, internal, rc, self.state["heading"])
-        quality = terms.mean(axis=1)
+        quality = terms @ np.asarray(rc.quality_shares, dtype=terms.dtype)
         fallen = (s["head_height"] < FALL_HEAD_HEIGHT_M) | s["nonfoot_ground"]
         heading_dev = np.abs(np.angle(np.exp(1j * (s["heading"] - self.heading0))))
         measures = {"com": s["com"] - np.c_[self.origin, np.zeros(self.n)], "com_velocity": s["com_vel"],

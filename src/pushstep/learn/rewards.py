@@ -24,6 +24,8 @@ from pushstep.physics.measures import GRAVITY, support_centre, wrap_angle  # noq
 
 WEIGHTS = (0.6, 0.2, 0.2)
 """Eq. 1: w_i (imitation), w_g (balance), w_q (quality)."""
+QUALITY_TERMS = ("foot", "heading", "effort")
+"""The terms of r_quality (the columns of :func:`quality_terms`), in order."""
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,16 @@ class RewardConfig:
     quarter of its gain. 0 = off."""
     discount: float = 0.97
     """The discount of the shaping; it must be the learner's (``ppo.gamma``) for the shaping to be potential-based."""
+    quality_shares: tuple[float, float, float] = (1 / 3, 1 / 3, 1 / 3)
+    """Shares of r_foot, r_heading and r_effort in r_quality (non-negative, summing to 1): r_quality is their
+    weighted mean, so w_q of Eq. 1 is what it was. Equal shares = the plain mean."""
+
+    def __post_init__(self) -> None:
+        shares = np.asarray(self.quality_shares, dtype=float)
+        if shares.shape != (len(QUALITY_TERMS),) or not np.all(np.isfinite(shares)) or np.any(shares < 0) \
+                or abs(shares.sum() - 1.0) > 1e-6:
+            raise ValueError(f"quality_shares: need {len(QUALITY_TERMS)} non-negative shares summing to 1, "
+                             f"got {self.quality_shares!r}")
 
 
 def com_target(bos_centre: np.ndarray, rest_height: float) -> np.ndarray:
@@ -93,10 +105,6 @@ def r_heading(turn: np.ndarray, cfg: RewardConfig = RewardConfig()) -> np.ndarra
     return (1.0 - w) * np.exp(-np.abs(turn) / cfg.heading_scale_rad) + w * 0.5 * (1.0 + np.cos(turn))
 
 
-QUALITY_TERMS = ("foot", "heading", "effort")
-"""The columns of :func:`quality_terms`, in order."""
-
-
 def quality_terms(sliding_m: np.ndarray, heading: np.ndarray, heading0: np.ndarray, internal_energy: np.ndarray,
                   cfg: RewardConfig = RewardConfig(), previous_heading: np.ndarray | None = None) -> np.ndarray:
     """(N, 3) the terms of r_quality, ``QUALITY_TERMS``: r_foot = exp(-sliding / s_f), :func:`r_heading` of the
@@ -115,8 +123,10 @@ def quality_terms(sliding_m: np.ndarray, heading: np.ndarray, heading0: np.ndarr
 
 def r_quality(sliding_m: np.ndarray, heading: np.ndarray, heading0: np.ndarray, internal_energy: np.ndarray,
               cfg: RewardConfig = RewardConfig(), previous_heading: np.ndarray | None = None) -> np.ndarray:
-    """r_quality = (r_foot + r_heading + r_effort) / 3, the mean of :func:`quality_terms`."""
-    return quality_terms(sliding_m, heading, heading0, internal_energy, cfg, previous_heading).mean(axis=1)
+    """r_quality = the ``quality_shares``-weighted mean of :func:`quality_terms` (equal shares by default:
+    (r_foot + r_heading + r_effort) / 3)."""
+    terms = quality_terms(sliding_m, heading, heading0, internal_energy, cfg, previous_heading)
+    return terms @ np.asarray(cfg.quality_shares, dtype=terms.dtype)
 
 
 def imitation_column(r_imit: np.ndarray) -> np.ndarray:

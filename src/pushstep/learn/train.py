@@ -56,11 +56,12 @@ def reward_columns(config: TrainConfig) -> tuple[str, ...]:
 
 
 def column_weights(config: TrainConfig) -> tuple[float, ...]:
-    """Eq. 1's weights per reward column: w_q split evenly over the quality terms where they are columns."""
+    """Eq. 1's weights per reward column: w_q split over the quality terms by ``env.rewards.quality_shares``
+    where they are columns."""
     w_i, w_g, w_q = config.reward_weights
     if not config.split_quality:
         return (w_i, w_g, w_q)
-    return (w_i, w_g) + (w_q / len(QUALITY_TERMS),) * len(QUALITY_TERMS)
+    return (w_i, w_g) + tuple(w_q * float(share) for share in config.env.rewards.quality_shares)
 
 
 def humanoid_digest() -> str:

@@ -22,12 +22,14 @@ RESUME_MAY_CHANGE = ("total_samples", "checkpoint_minutes", "probe_every_iters",
                      "critic.bf16_hidden_layers", "env.heading_limit_deg", "env.heading_offset_probability",
                      "env.heading_offset_deg", "env.reference_turn_share", "env.angle_focus_share",
                      "env.angle_focus_memory", "env.angle_focus_floor",
-                     "env.rewards.heading_progress_weight", "env.rewards.foot_slide_scale_m", "actor.min_std",
+                     "env.rewards.heading_progress_weight", "env.rewards.foot_slide_scale_m",
+                     "env.rewards.quality_shares", "actor.min_std",
                      "ppo.smoothness_weight", "ppo.smoothness_samples", "ppo.smoothness_still_speed")
 """Config keys a resumed run may change (the budget, bookkeeping, the arithmetic precision of the hidden
 layers, the discriminator's learning rate, which is the knob for a discriminator that wins too fast, and the
 heading limit, start-heading offsets, the turning clips' share of reference starts, the heading shaping, the
-focus of push directions and the foot-sliding scale, which a fine-tuning run adds or tightens in steps, the
+focus of push directions, the foot-sliding scale and the quality terms' shares, which a fine-tuning run adds or
+tightens in steps, the
 floor of the exploration std and the action-smoothness regulariser); any other change is refused. A dotted
 key names a field of a section."""
 
@@ -67,9 +69,9 @@ class TrainConfig:
     reward_weights: tuple[float, float, float] = WEIGHTS
     """Eq. 1 weights (imitation, balance, quality)."""
     split_quality: bool = False
-    """Give r_quality's three terms (foot, heading, effort) a critic head each, weighted w_q / 3, so that each
-    term's advantage is standardised on its own (as imitation's and balance's are); the total reward of Eq. 1
-    is unchanged. False: one quality head. Where r_foot barely varies next to r_effort, one standardised
+    """Give r_quality's three terms (foot, heading, effort) a critic head each, weighted w_q times their
+    ``env.rewards.quality_shares`` (1/3 each by default), so that each term's advantage is standardised on its
+    own (as imitation's and balance's are); the total reward of Eq. 1 is unchanged. False: one quality head. Where r_foot barely varies next to r_effort, one standardised
     quality advantage carries little of the sliding. A run may take a one-head checkpoint with ``--init-from``
     (its quality head is copied to the three)."""
     overlap_update: bool = True
