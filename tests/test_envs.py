@@ -271,6 +271,24 @@ def test_heading_limit_ends_a_turned_episode_as_a_fall_but_info_keeps_the_physic
         EnvConfig(heading_limit_deg=180.0)
 
 
+def test_heading_limit_counts_beyond_a_turned_start_so_it_may_turn_back_but_not_further():
+    env = PushRecoveryEnv(EnvConfig(n_envs=8, n_scenes=2, no_push_probability=1.0, joint_noise_rad=0.0,
+                                    reference_start_probability=0.0, heading_offset_probability=1.0,
+                                    heading_offset_deg=90.0, heading_limit_deg=20.0), seed=5)
+    env.reset()
+    # the offsets are drawn up to 90 deg, most beyond the 20 deg limit: none may end at the first step
+    assert env.start_turn.max() > np.deg2rad(20.0)
+    _, _, term, _, _ = env.step(np.zeros((8, env.act_dim)))
+    assert not term.any()
+    sign = np.sign(np.angle(np.exp(1j * (env.state["heading"] - env.heading0))))
+    env.heading0[:4] -= sign[:4] * np.deg2rad(30.0)  # 0-3 now turned 30 deg further, 4-7 half way back
+    env.heading0[4:] += sign[4:] * env.start_turn[4:] / 2
+    _, _, term, _, info = env.step(np.zeros((8, env.act_dim)))
+    assert info["turned"][:4].all() and term[:4].all()
+    assert not info["turned"][4:].any() and not info["fallen"].any()
+    env.close()
+
+
 def test_heading_offset_starts_agents_turned_away_from_their_start_heading_in_training_only():
     cfg = EnvConfig(n_envs=8, n_scenes=2, no_push_probability=1.0, joint_noise_rad=0.0, observe_heading=True,
                     heading_offset_probability=1.0, heading_offset_deg=60.0)

@@ -25,7 +25,7 @@ from pushstep.learn.observations import HEADING_FEATURES, LINK_FEATURES, heading
 from pushstep.learn.reference_states import ReferenceStates
 from pushstep.physics.contacts import contact_table
 from pushstep.physics.measures import (FALL_HEAD_HEIGHT_M, body_velocities, centre_of_pressure, foot_sliding_increment,
-                                       kinetic_energy)
+                                       kinetic_energy, wrap_angle)
 from pushstep.world.layouts import Layout
 from pushstep.world.props import Props, wall_ahead
 from pushstep.world.push import PushSchedule
@@ -127,7 +127,8 @@ class EnvConfig:
     that kept its heading: only r_heading (0.2 / 3) can."""
     heading_limit_deg: float = 0.0
     """End the episode, as a fall does (terminated, not bootstrapped), once the heading has turned more than
-    this from the start heading; 0 = no limit. A hard form of r_heading: a policy that turns to take its
+    this from the start heading beyond the turn the episode started with (a ``heading_offset_deg`` start or a
+    turning clip's frame; it may only turn back from there); 0 = no limit. A hard form of r_heading: a policy that turns to take its
     steps forwards or backwards (easier than stepping sideways) gains survival that outweighs r_heading's
     small per-step loss. The physical fall stays in ``info["fallen"]``; evaluation ignores the limit."""
     timestep_s: float = 1.0 / 120.0
@@ -225,6 +226,9 @@ class PushRecoveryEnv:
         self.episode_step = np.zeros(self.n, dtype=int)
         self.max_steps = int(round(cfg.episode_s * cfg.control_hz))
         self.heading0 = np.zeros(self.n)
+        self.start_turn = np.zeros(self.n)
+        """(N,) |turn| from the start heading at the episode's first frame (radians): the heading offset of a
+        turned start, or a turning clip's frame; ``heading_limit_deg`` counts beyond it."""
         self.wall_on = np.zeros(self.n, dtype=bool)
         self.push_force = np.zeros(self.n)
         self.prev_targets = np.tile(sk.neutral_qpos[7:], (self.n, 1))
@@ -422,6 +426,7 @@ class PushRecoveryEnv:
             hist[ids] = value[:, None]
         start = self._start_heading[ids]
         self.heading0[ids] = np.where(np.isnan(start), fresh["heading"], start) - self._heading_offset[ids]
+        self.start_turn[ids] = np.abs(wrap_angle(fresh["heading"] - self.heading0[ids]))
         self.prev_feet[ids] = fresh["foot_pos"]
         self.prev_contact[ids] = fresh["foot_contact"]
 
@@ -462,7 +467,8 @@ class PushRecoveryEnv:
         self.prev_contact = state["foot_contact"].copy()
         fallen = measures["fallen"]
         limit = np.deg2rad(self.config.heading_limit_deg)
-        turned = (measures["heading_dev"] > limit) & ~fallen if limit > 0 else np.zeros(self.n, dtype=bool)
+        # beyond the turn it started with: a start turned past the limit must not end at once
+        turned = (measures["heading_dev"] > limit + self.start_turn) & ~fallen if limit > 0 else np.zeros(self.n, bool)
         terminated = fallen | turned
         truncated = (self.episode_step >= self.max_steps) & ~terminated
         obs, windows = self._observe_all()
@@ -538,7 +544,7 @@ class PushRecoveryEnv:
                          "push": [pu.angle_deg.copy(), pu.force_N.copy(), pu.onset_s.copy(), pu.duration_s.copy()],
                          "contype": m.geom_contype.copy(), "conaffinity": m.geom_conaffinity.copy(),
                          "group": m.geom_group.copy()})
-        keep = ("force_max", "angle_fall_rate", "episode_step", "heading0", "wall_on", "push_force", "from_reference",
+        keep = ("force_max", "angle_fall_rate", "episode_step", "heading0", "start_turn", "wall_on", "push_force", "from_reference",
                 "_finished", "hist_pos", "hist_rot", "hist_lin", "hist_ang", "prev_feet", "prev_contact", "prev_targets",
                 "state")
         return {"sims": sims, "rng": self.rng.bit_generator.state,
