@@ -137,3 +137,22 @@ def test_a_distilled_actor_joins_a_checkpoints_critic_with_honest_counters(tmp_p
             trainer.take_actor_from({**student, "obs_dim": 3}, "bad")
     finally:
         trainer.close()
+
+
+def test_a_snapshot_of_the_checkpoints_own_run_adds_no_samples(tmp_path, teacher):
+    from pushstep.learn.checkpoint import load_checkpoint
+    from pushstep.learn.train import Trainer
+    from pushstep.learn.train_config import saved_config
+
+    state = load_checkpoint(teacher.with_name("checkpoint.pt"))
+    snapshot = load_checkpoint(teacher)  # the run's policy file, written with its checkpoint
+    trainer = Trainer(saved_config(state["config"]))
+    try:
+        trainer.init_from(state, "teacher")
+        trainer.take_actor_from(snapshot, "teacher policy")
+        assert trainer.samples == state["samples"] and trainer.wall_s == state["wall_s"]
+        trainer.init_from(state, "teacher")
+        trainer.take_actor_from({**snapshot, "samples": state["samples"] + 64}, "a later snapshot")
+        assert trainer.samples == state["samples"] + 64
+    finally:
+        trainer.close()

@@ -204,7 +204,8 @@ class Trainer:
         fresh actor optimiser at the checkpoint's adapted learning rate, e.g. a distilled student that keeps the
         checkpoint's critic and discriminator.
         The counters add the samples and hours the policy holds beyond the last run of its lineage (a
-        distillation's own: its teacher's are in the checkpoint's lineage already), or all of them if it has none."""
+        distillation's own: its teacher's are in the checkpoint's lineage already), or all of them if it has none;
+        for a snapshot of the checkpoint's own run (same lineage and config), only those beyond the checkpoint."""
         if (payload["obs_dim"], payload["act_dim"]) != (self.env.obs_dim, self.env.act_dim):
             raise ValueError(f"--actor-from {source}: observation/action sizes differ from this config's")
         try:
@@ -219,10 +220,22 @@ class Trainer:
         base_samples = lineage[-1]["samples"] if lineage else 0
         base_wall = lineage[-1]["wall_s"] if lineage else 0.0
         own_samples, own_wall = payload["samples"] - base_samples, payload["wall_s"] - base_wall
+        if self._same_run_as_checkpoint(payload):  # a snapshot of the checkpoint's run: count only what is beyond it
+            checkpoint = self.lineage[-1]
+            own_samples = max(0, payload["samples"] - checkpoint["samples"])
+            own_wall = max(0.0, payload["wall_s"] - checkpoint["wall_s"])
         self.samples += own_samples
         self.wall_s += own_wall
         self.lineage.append({"path": source, "samples": own_samples, "wall_s": own_wall, "role": "actor taken from",
                              "config_toml": payload.get("distill_config_toml", payload.get("config_toml", ""))})
+
+    def _same_run_as_checkpoint(self, payload: dict[str, Any]) -> bool:
+        """Whether a policy file is a snapshot of the run of the checkpoint this trainer was initialised from:
+        the same lineage and config."""
+        *ancestors, checkpoint = self.lineage
+        return ([(e.get("path"), e.get("samples")) for e in payload.get("lineage") or []]
+                == [(e.get("path"), e.get("samples")) for e in ancestors]
+                and payload.get("config_toml") == checkpoint.get("config_toml"))
 
     def _widened(self, state: dict[str, Any], source: str) -> dict[str, Any]:
         """``state`` with its actor and critic grown by the heading features, where the source run did not
