@@ -128,9 +128,10 @@ class EnvConfig:
     heading_limit_deg: float = 0.0
     """End the episode, as a fall does (terminated, not bootstrapped), once the heading has turned more than
     this from the start heading beyond the turn the episode started with (a ``heading_offset_deg`` start or a
-    turning clip's frame; it may only turn back from there); 0 = no limit. A hard form of r_heading: a policy that turns to take its
-    steps forwards or backwards (easier than stepping sideways) gains survival that outweighs r_heading's
-    small per-step loss. The physical fall stays in ``info["fallen"]``; evaluation ignores the limit."""
+    turning clip's frame; it may only turn back from there); 0 = no limit. A hard form of r_heading: a policy
+    that turns to take its steps forwards or backwards (easier than stepping sideways) gains survival that
+    outweighs r_heading's small per-step loss. The physical fall stays in ``info["fallen"]``; evaluation ignores
+    the limit."""
     timestep_s: float = 1.0 / 120.0
     """Physics step."""
     control_hz: float = 30.0
@@ -506,7 +507,7 @@ class PushRecoveryEnv:
         internal = R.internal_kinetic_energy(s["kinetic_energy"], self.mass, s["com_vel"])
         # self.state is the state this step started from (for agents reset last step: their fresh start)
         terms = R.quality_terms(sliding, s["heading"], self.heading0, internal, rc, self.state["heading"])
-        quality = terms @ np.asarray(rc.quality_shares, dtype=terms.dtype)
+        quality = R.quality_of_terms(terms, rc)
         fallen = (s["head_height"] < FALL_HEAD_HEIGHT_M) | s["nonfoot_ground"]
         heading_dev = np.abs(np.angle(np.exp(1j * (s["heading"] - self.heading0))))
         measures = {"com": s["com"] - np.c_[self.origin, np.zeros(self.n)], "com_velocity": s["com_vel"],
@@ -544,9 +545,9 @@ class PushRecoveryEnv:
                          "push": [pu.angle_deg.copy(), pu.force_N.copy(), pu.onset_s.copy(), pu.duration_s.copy()],
                          "contype": m.geom_contype.copy(), "conaffinity": m.geom_conaffinity.copy(),
                          "group": m.geom_group.copy()})
-        keep = ("force_max", "angle_fall_rate", "episode_step", "heading0", "start_turn", "wall_on", "push_force", "from_reference",
-                "_finished", "hist_pos", "hist_rot", "hist_lin", "hist_ang", "prev_feet", "prev_contact", "prev_targets",
-                "state")
+        keep = ("force_max", "angle_fall_rate", "episode_step", "heading0", "start_turn", "wall_on", "push_force",
+                "from_reference", "_finished", "hist_pos", "hist_rot", "hist_lin", "hist_ang", "prev_feet",
+                "prev_contact", "prev_targets", "state")
         return {"sims": sims, "rng": self.rng.bit_generator.state,
                 **{k: _copy(getattr(self, k)) for k in keep}}
 

@@ -125,7 +125,11 @@ def r_quality(sliding_m: np.ndarray, heading: np.ndarray, heading0: np.ndarray, 
               cfg: RewardConfig = RewardConfig(), previous_heading: np.ndarray | None = None) -> np.ndarray:
     """r_quality = the ``quality_shares``-weighted mean of :func:`quality_terms` (equal shares by default:
     (r_foot + r_heading + r_effort) / 3)."""
-    terms = quality_terms(sliding_m, heading, heading0, internal_energy, cfg, previous_heading)
+    return quality_of_terms(quality_terms(sliding_m, heading, heading0, internal_energy, cfg, previous_heading), cfg)
+
+
+def quality_of_terms(terms: np.ndarray, cfg: RewardConfig = RewardConfig()) -> np.ndarray:
+    """(N,) r_quality from its (N, 3) :func:`quality_terms`: their ``quality_shares``-weighted mean."""
     return terms @ np.asarray(cfg.quality_shares, dtype=terms.dtype)
 
 

@@ -29,9 +29,8 @@ RESUME_MAY_CHANGE = ("total_samples", "checkpoint_minutes", "probe_every_iters",
 layers, the discriminator's learning rate, which is the knob for a discriminator that wins too fast, and the
 heading limit, start-heading offsets, the turning clips' share of reference starts, the heading shaping, the
 focus of push directions, the foot-sliding scale and the quality terms' shares, which a fine-tuning run adds or
-tightens in steps, the
-floor of the exploration std and the action-smoothness regulariser); any other change is refused. A dotted
-key names a field of a section."""
+tightens in steps, the floor of the exploration std and the action-smoothness regulariser); any other change is
+refused. A dotted key names a field of a section."""
 
 
 @dataclass(frozen=True)
@@ -71,9 +70,9 @@ class TrainConfig:
     split_quality: bool = False
     """Give r_quality's three terms (foot, heading, effort) a critic head each, weighted w_q times their
     ``env.rewards.quality_shares`` (1/3 each by default), so that each term's advantage is standardised on its
-    own (as imitation's and balance's are); the total reward of Eq. 1 is unchanged. False: one quality head. Where r_foot barely varies next to r_effort, one standardised
-    quality advantage carries little of the sliding. A run may take a one-head checkpoint with ``--init-from``
-    (its quality head is copied to the three)."""
+    own (as imitation's and balance's are); the total reward of Eq. 1 is unchanged. False: one quality head.
+    Where r_foot barely varies next to r_effort, one standardised quality advantage carries little of the
+    sliding. A run may take a one-head checkpoint with ``--init-from`` (its quality head is copied to the three)."""
     overlap_update: bool = True
     """Collect the next batch in a background thread while the networks update on this one (the data is then
     one update old). False: collect, then update."""
