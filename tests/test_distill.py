@@ -156,3 +156,8 @@ def test_a_snapshot_of_the_checkpoints_own_run_adds_no_samples(tmp_path, teacher
         assert trainer.samples == state["samples"] + 64
     finally:
         trainer.close()
+
+
+@pytest.mark.parametrize("path", sorted(SMOKE.parent.glob("distill*.toml")), ids=lambda p: p.name)
+def test_every_committed_distill_config_still_loads(path):
+    assert load_distill_config(path).total_samples > 0

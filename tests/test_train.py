@@ -95,6 +95,13 @@ def test_shipped_config_is_the_documented_default():
     assert load_config(SMOKE.parent / "pretrain.toml") == load_config(None)
 
 
+@pytest.mark.parametrize("path", sorted(SMOKE.parent.glob("pretrain*.toml")), ids=lambda p: p.name)
+def test_every_committed_training_config_still_loads(path):
+    # a renamed or removed key would otherwise surface only when someone resumes a branch from its header
+    cfg = load_config(path)
+    assert cfg.total_samples > 0 and cfg.env.n_envs > 0
+
+
 def test_init_from_continues_counters_and_records_lineage(tmp_path, capsys):
     first = smoke(2 * 8 * 32)
     a = train_pretrain(first, tmp_path / "a", progress=False)
