@@ -133,6 +133,9 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
         "foot_sliding_cm_recovered": float(res.foot_sliding_cm[res.success].mean()) if res.success.any() else None,
         "heading_dev_deg_recovered_by_force": {f"{x:g}": _mean_or_none(res.heading_dev_deg[res.success & (res.force_N == x)])
                                                for x in np.unique(res.force_N)},
+        # the survivors' largest turn on the way: how much of it they turned back by the end
+        "heading_peak_deg_recovered_by_force": {f"{x:g}": _mean_or_none(res.heading_peak_deg[res.success & (res.force_N == x)])
+                                                for x in np.unique(res.force_N)},
         "foot_sliding_cm_recovered_by_force": {f"{x:g}": _mean_or_none(res.foot_sliding_cm[res.success & (res.force_N == x)])
                                                for x in np.unique(res.force_N)},
         "foot_slip_cm_recovered_by_force": {f"{x:g}": _mean_or_none(res.foot_slip_cm[res.success & (res.force_N == x)])

@@ -28,6 +28,9 @@ class TrialResults:
     """(N,) no fall until the end of the trial."""
     heading_dev_deg: np.ndarray
     """(N,) absolute heading change from the start at the end of the trial (or at the fall)."""
+    heading_peak_deg: np.ndarray
+    """(N,) the largest absolute heading change from the start at any control step up to the end (or the fall):
+    with ``heading_dev_deg``, how far a push turned the body and how much of that it turned back."""
     foot_sliding_cm: np.ndarray
     """(N,) total horizontal travel of the ankles of feet while they stayed on the ground (rolling onto the toe
     or the heel counts too: an upper bound on sliding; the measure r_foot penalises)."""
@@ -86,6 +89,7 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
         crossover_steps = np.zeros(n, dtype=int)
         contact = env.state["foot_contact"].copy()
         heading = np.zeros(n)
+        heading_peak = np.zeros(n)
         sliding = np.zeros(n)
         slip = np.zeros((steps, n, 2))
         contacts = np.zeros((steps + 1, n, 2), dtype=bool)
@@ -114,6 +118,7 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
             contact = now.copy()
             alive &= ~fallen
             heading = np.where(alive, info["heading_dev"], heading)
+            heading_peak = np.maximum(heading_peak, heading)
             sliding += np.where(alive, info["sliding_m"], 0.0)
             if (t + 1) / cfg.control_hz >= onset_s:
                 energy += np.where(alive, info["kinetic_energy"], 0.0)
@@ -125,6 +130,6 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
         env.close()
     phases = slip_by_stance_phase(slip, contacts)
     return TrialResults(np.asarray(angles, float), np.asarray(forces, float), np.asarray(durations, float), alive,
-                        np.rad2deg(heading), 100.0 * sliding, 100.0 * slip.sum(axis=(0, 2)),
+                        np.rad2deg(heading), np.rad2deg(heading_peak), 100.0 * sliding, 100.0 * slip.sum(axis=(0, 2)),
                         100.0 * phases["landing"], 100.0 * phases["lifting"], energy, com, vel, fall_step, lift_offs,
                         crossover_steps, unstable)

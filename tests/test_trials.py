@@ -1,0 +1,18 @@
+import numpy as np
+
+from pushstep.learn.trials import run_trials
+
+
+def hold(obs: np.ndarray) -> np.ndarray:
+    return np.zeros((len(obs), 33))  # PD hold of the neutral stance
+
+
+def test_a_push_behind_the_spine_turns_the_body_only_when_it_has_a_sideways_part():
+    # the push acts 11 cm behind the trunk's axis: from behind (0 deg) its line passes the axis, no yaw moment;
+    # from the side (90 / 270 deg) it has an 11 cm lever about the vertical and twists the standing body
+    angles = np.array([0.0, 90.0, 270.0])
+    res = run_trials(hold, angles, np.full(3, 40.0), np.full(3, 1.0), onset_s=0.5, seconds=2.5, seed=0)
+    assert res.success.all()
+    assert np.all(res.heading_peak_deg >= res.heading_dev_deg - 1e-9)
+    assert res.heading_peak_deg[1] > 0.5 and res.heading_peak_deg[2] > 0.5
+    assert res.heading_peak_deg[0] < 0.25 * min(res.heading_peak_deg[1], res.heading_peak_deg[2])
