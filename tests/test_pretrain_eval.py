@@ -40,10 +40,10 @@ def test_evaluate_keys_and_ranges(policy):
     assert result["heading_dev_deg_recovered_by_force"]["400"] is None  # nobody recovered from 400 N
     assert result["foot_sliding_cm_recovered_by_force"]["400"] is None
     assert result["heading_peak_deg_recovered_by_force"]["400"] is None
-    if result["success_by_force"]["30"] > 0:  # the end of a trial is one of the steps the peak is taken over
-        assert result["heading_peak_deg_recovered_by_force"]["30"] >= result["heading_dev_deg_recovered_by_force"]["30"]
     if result["success_by_force"]["30"] > 0:
         assert result["foot_sliding_cm_recovered_by_force"]["30"] >= 0.0
+        # the end of a trial is one of the steps the peak is taken over
+        assert result["heading_peak_deg_recovered_by_force"]["30"] >= result["heading_dev_deg_recovered_by_force"]["30"]
     by_angle = result["heading_dev_deg_by_angle"]
     assert set(by_angle) == set(result["success_by_angle"]) == {"0", "180"}
     assert np.isclose(np.mean(list(by_angle.values())), result["heading_dev_deg"])  # 2 trials per angle

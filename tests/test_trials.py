@@ -1,10 +1,11 @@
 import numpy as np
 
+from pushstep.body.skeleton import skeleton
 from pushstep.learn.trials import run_trials
 
 
 def hold(obs: np.ndarray) -> np.ndarray:
-    return np.zeros((len(obs), 33))  # PD hold of the neutral stance
+    return np.zeros((len(obs), skeleton().dof))  # PD hold of the neutral stance
 
 
 def test_a_push_behind_the_spine_turns_the_body_only_when_it_has_a_sideways_part():
