@@ -509,7 +509,7 @@ class PushRecoveryEnv:
         terms = R.quality_terms(sliding, s["heading"], self.heading0, internal, rc, self.state["heading"])
         quality = R.quality_of_terms(terms, rc)
         fallen = (s["head_height"] < FALL_HEAD_HEIGHT_M) | s["nonfoot_ground"]
-        heading_dev = np.abs(np.angle(np.exp(1j * (s["heading"] - self.heading0))))
+        heading_dev = np.abs(wrap_angle(s["heading"] - self.heading0))
         measures = {"com": s["com"] - np.c_[self.origin, np.zeros(self.n)], "com_velocity": s["com_vel"],
                     "kinetic_energy": s["kinetic_energy"], "sliding_m": sliding, "heading_dev": heading_dev,
                     "fallen": fallen, "balance": balance, "quality": quality, "quality_terms": terms,
