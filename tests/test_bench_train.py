@@ -50,8 +50,8 @@ def test_update_flops_are_those_of_the_networks_products():
         def forward(widths: list[int], samples: int, heads: int = 1) -> int:
             return 2 * samples * heads * sum(a * b for a, b in zip(widths[:-1], widths[1:]))
 
-        batch, obs = cfg.samples_per_iter, trainer.env.obs_dim
-        ppo_pass = (forward([obs, *cfg.actor.hidden, trainer.env.act_dim], batch)
+        batch, obs = cfg.samples_per_iter, trainer.obs_dim
+        ppo_pass = (forward([obs, *cfg.actor.hidden, trainer.act_dim], batch)
                     + forward([obs, *cfg.critic.hidden, 3], batch))
         window = int(np.prod(trainer.real.shape[1:]))
         disc_pass = forward([window, *cfg.disc.hidden, 1], 1, cfg.disc.ensemble)

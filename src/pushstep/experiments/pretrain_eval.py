@@ -15,6 +15,7 @@ import torch
 
 from pushstep.body.skeleton import skeleton
 from pushstep.learn.envs import EnvConfig
+from pushstep.learn.inference import FrozenActor
 from pushstep.learn.nets import Actor, ActorConfig
 from pushstep.learn.rewards import RewardConfig
 from pushstep.learn.trials import grid, run_trials
@@ -60,9 +61,11 @@ def load_policy(path: str | Path) -> tuple[Actor, EnvConfig, dict[str, Any]]:
 
 
 def deterministic(actor: Actor):
+    """The mean action of ``actor`` as it is now (a :class:`FrozenActor`: later changes to it are not seen)."""
+    frozen = FrozenActor(actor)
+
     def act(obs: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            return actor.distribution(torch.from_numpy(obs)).mean.numpy()
+        return frozen.mean_and_std(torch.from_numpy(obs))[0].numpy()
     return act
 
 

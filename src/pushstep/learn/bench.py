@@ -13,6 +13,7 @@ import numpy as np
 import torch
 
 from pushstep.experiments.pretrain_eval import DEFAULT_POLICY
+from pushstep.learn.envs import PushRecoveryEnv
 from pushstep.learn.train import Trainer
 from pushstep.learn.train_config import TrainConfig, load_config, slow_bf16_note
 
@@ -21,10 +22,9 @@ SHIPPED_CONFIG = DEFAULT_POLICY.with_suffix(".toml")
 benchmark."""
 
 
-def raw_physics_samples_per_s(trainer: Trainer, steps: int, threads: bool = True) -> float:
+def raw_physics_samples_per_s(env: PushRecoveryEnv, steps: int, threads: bool = True) -> float:
     """Agent control steps per second of the env's scenes stepped alone (no policy, observations or
     rewards), on the env's scene threads or (``threads`` False) one scene after the other on this one."""
-    env = trainer.env
     step = (lambda part: part.sim.control_step())
     start = time.perf_counter()
     for _ in range(steps):
@@ -105,11 +105,12 @@ def bench_train(config: TrainConfig | str | Path | None = None, iterations: int 
     if iterations < 1:
         raise ValueError("bench: iterations must be at least 1")
     trainer = Trainer(replace(cfg, probe_every_iters=10**9))
+    env = trainer.collector.env
     raw_steps = max(4 * cfg.steps_per_iter, 30)
     try:
-        raw_before = raw_physics_samples_per_s(trainer, raw_steps)
-        sequential = raw_physics_samples_per_s(trainer, raw_steps, threads=False)
-        trainer.obs = trainer.env.reset()  # training starts from fresh episodes, as without this measurement
+        raw_before = raw_physics_samples_per_s(env, raw_steps)
+        sequential = raw_physics_samples_per_s(env, raw_steps, threads=False)
+        trainer.collector.restart()  # training starts from fresh episodes, as without this measurement
         for _ in range(warmup):
             trainer.iteration()
         cpu_start = time.process_time()
@@ -120,10 +121,10 @@ def bench_train(config: TrainConfig | str | Path | None = None, iterations: int 
         physics = float(np.mean([s["perf/physics_fraction"] for s in stats]))
         update = float(np.mean([s["perf/update_fraction"] for s in stats]))
         flops = update_matmul_flops(trainer)
-        gflops = matmul_gflops(cfg.ppo.minibatch_size, trainer.env.obs_dim, cfg.actor.hidden[0])
+        gflops = matmul_gflops(cfg.ppo.minibatch_size, trainer.obs_dim, cfg.actor.hidden[0])
         trainer.drain()
-        trainer.env.reset()
-        raw = 0.5 * (raw_before + raw_physics_samples_per_s(trainer, raw_steps))
+        env.reset()
+        raw = 0.5 * (raw_before + raw_physics_samples_per_s(env, raw_steps))
     finally:
         trainer.close()
     end_to_end = samples / wall

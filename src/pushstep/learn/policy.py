@@ -14,6 +14,7 @@ import torch
 
 from pushstep.body.skeleton import skeleton
 from pushstep.learn.envs import OBS_FRAMES, low_pass, read_scene, targets_from_actions
+from pushstep.learn.inference import FrozenActor
 from pushstep.learn.observations import heading_features, observation, yaw_of
 
 SHIPPED = Path(__file__).resolve().parents[3] / "policies" / "pretrain.pt"
@@ -28,6 +29,7 @@ def load_controller(path: str | Path) -> Callable:
     from pushstep.experiments.pretrain_eval import load_policy
 
     actor, env_config, _ = load_policy(path)
+    frozen = FrozenActor(actor)
     sk = skeleton()
     feet = [sk.body_index("left_foot"), sk.body_index("right_foot")]
     history: dict[str, np.ndarray] = {}
@@ -46,8 +48,7 @@ def load_controller(path: str | Path) -> Callable:
             heading = yaw_of(state["rot"][:, 0])
             start = history.setdefault("start_heading", heading.copy())  # as in training: the heading at the start
             obs = np.concatenate([obs, heading_features(heading, start)], axis=1)
-        with torch.no_grad():
-            action = actor.distribution(torch.from_numpy(obs)).mean.numpy()
+        action = frozen.mean_and_std(torch.from_numpy(obs))[0].numpy()
         targets = targets_from_actions(action, env_config.action_scale)
         # the training env's low-pass, starting from the targets the scene holds
         previous = history.get("targets")

@@ -1,9 +1,9 @@
 """Stage-1 pretraining (paper section 3.2): ICCGAN discriminator + multi-critic PPO on the push env.
 
 Reward columns (critic heads): imitation (r_imit + 1) / 2, balance, quality (or, with ``split_quality``, its
-three terms); Eq. 1's weights combine their standardised advantages. One process: the env's scenes step on
-their own threads; with ``overlap_update`` the next batch is collected in a background thread while torch
-updates on this one.
+three terms); Eq. 1's weights combine their standardised advantages. The env's scenes step on their own
+threads; with ``overlap_update`` the next batch is collected (:mod:`pushstep.learn.collector`) in a background
+thread while torch updates on this one.
 
 Run: ``python -m pushstep.learn.train --config configs/pretrain.toml --out runs/pretrain [--resume]``.
 """
@@ -15,7 +15,6 @@ import dataclasses
 import math
 import sys
 import time
-from dataclasses import dataclass, field
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -27,6 +26,7 @@ from pushstep.body.skeleton import HUMANOID_XML
 from pushstep.learn.allocator import retain_freed_memory
 from pushstep.learn.checkpoint import (CHECKPOINT_NAME, CheckpointClock, load_checkpoint, save_checkpoint,
                                        set_rng_states)
+from pushstep.learn.collector import Collector, Rollout
 from pushstep.learn.discriminator import Discriminator
 from pushstep.learn.envs import DISC_FRAMES, OBS_FRAMES, PushRecoveryEnv
 from pushstep.learn.features import TURN_FEATURES, reference_windows, sway_clips
@@ -94,40 +94,6 @@ def load_reference(config: TrainConfig) -> tuple[np.ndarray, ReferenceStates, st
 
 
 # ----- the trainer ------------------------------------------------------------------------------------
-@dataclass
-class Rollout:
-    """One batch of experience (T steps x N envs); the imitation column of ``rewards`` is filled by the learner."""
-
-    obs: np.ndarray
-    """(T + 1, N, obs_dim) observations; the last one follows the last step."""
-    actions: np.ndarray
-    """(T, N, act_dim) actions taken."""
-    rewards: np.ndarray
-    """(T, N, K) reward columns (:func:`reward_columns`: imitation, balance, quality or its terms)."""
-    fell: np.ndarray
-    """(T, N) the step ended the episode: a fall, or a turn past EnvConfig.heading_limit_deg."""
-    cut: np.ndarray
-    """(T, N) the step ended in a time-out."""
-    fake: np.ndarray
-    """(T, N, 5, F) discriminator windows of the policy's motion."""
-    final: list = field(default_factory=list)
-    """(t, env ids, pre-reset observations) of the time-outs, for bootstrapping."""
-    physics_s: float = 0.0
-    """Seconds spent in env.step."""
-    collect_s: float = 0.0
-    """Seconds the collection took."""
-    survival: float = float("nan")
-    """Survival rate of the pushed episodes that ended during the collection."""
-    force_max: float = 0.0
-    """Curriculum maximum force after the collection."""
-    turned: int = 0
-    """Episodes ended by the heading limit (standing, but turned too far) during the collection."""
-    com_speed: np.ndarray | None = None
-    """(T, N) horizontal CoM speed after each step, m/s (None in checkpoints older than session 15)."""
-    double_support: np.ndarray | None = None
-    """(T, N) both feet on the ground after each step."""
-
-
 class Trainer:
     """Owns env, networks, optimisers and counters; :meth:`iteration` runs one collect/update cycle."""
 
@@ -139,19 +105,23 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         np.random.seed(cfg.seed)
         self.real, starts, self.reference_source = load_reference(cfg)
-        self.env = PushRecoveryEnv(cfg.env, seed=cfg.seed, reference=starts)
-        self.actor = Actor(self.env.obs_dim, self.env.act_dim, cfg.actor)
         self.columns = reward_columns(cfg)
-        self.critic = MultiCritic(self.env.obs_dim, len(self.columns), cfg.critic)
+        self.collector = Collector(PushRecoveryEnv(cfg.env, seed=cfg.seed, reference=starts), cfg.steps_per_iter,
+                                   len(self.columns), self.real.shape[1:], cfg.split_quality, noise_seed=cfg.seed + 1)
+        self.obs_dim, self.act_dim = self.collector.dims
+        self.actor = Actor(self.obs_dim, self.act_dim, cfg.actor)
+        self.behaviour = copy.deepcopy(self.actor)
+        """The copy of the actor a background collection samples from (the actor itself changes meanwhile)."""
+        self._pool = ThreadPoolExecutor(1)
+        self.critic = MultiCritic(self.obs_dim, len(self.columns), cfg.critic)
         self.disc = Discriminator(self.real.shape[-1], DISC_FRAMES, cfg.disc)
         self.disc_opt = adam(self.disc.parameters(), cfg.disc_lr)
         self.ppo = PPOUpdater(self.actor, self.critic, column_weights(cfg), cfg.ppo,
                               obs_mirror=observation_mirror(OBS_FRAMES, cfg.env.observe_heading))
-        self.obs = self.env.reset()
-        self.action_gen = torch.Generator().manual_seed(cfg.seed + 1)
-        self.behaviour = copy.deepcopy(self.actor)
-        self._pool = ThreadPoolExecutor(1)
         self._future: Future | None = None
+        """The background collection's pending batch (``.result()``), if one runs."""
+        self.force_max = cfg.env.curriculum_start_N
+        """The curriculum's maximum push force after the latest batch."""
         self.pending: Rollout | None = None
         self._last_done: float | None = None
         self.iteration_count = 0
@@ -165,13 +135,13 @@ class Trainer:
     def state_dict(self) -> dict[str, Any]:
         return {"actor": self.actor.state_dict(), "critic": self.critic.state_dict(), "disc": self.disc.state_dict(),
                 "actor_opt": self.ppo.actor_optimizer.state_dict(), "critic_opt": self.ppo.critic_optimizer.state_dict(),
-                "disc_opt": self.disc_opt.state_dict(), "env": self.env.get_state(), "obs": self.obs.copy(),
+                "disc_opt": self.disc_opt.state_dict(), **self.collector.get_state(),
                 "iteration": self.iteration_count, "samples": self.samples, "wall_s": self.wall_s,
                 "history": list(self.history), "config": dataclasses.asdict(self.config),
-                "config_toml": config_to_toml(self.config), "obs_dim": self.env.obs_dim, "act_dim": self.env.act_dim,
+                "config_toml": config_to_toml(self.config), "obs_dim": self.obs_dim, "act_dim": self.act_dim,
                 "reference_source": self.reference_source, "reference_digest": self.reference_digest(),
                 "humanoid_digest": humanoid_digest(),
-                "action_gen": self.action_gen.get_state(), "lineage": list(self.lineage),
+                "lineage": list(self.lineage),
                 "pending": None if self.pending is None else dataclasses.asdict(self.pending)}
 
     def init_from(self, state: dict[str, Any], source: str) -> None:
@@ -179,9 +149,9 @@ class Trainer:
         and the history of another run's checkpoint; the environment, curriculum and RNGs start afresh
         under this run's config. The counters stay cumulative so the policy's totals are honest."""
         state = self._widened(state, source)
-        if (state["obs_dim"], state["act_dim"]) != (self.env.obs_dim, self.env.act_dim):
+        if (state["obs_dim"], state["act_dim"]) != (self.obs_dim, self.act_dim):
             raise ValueError(f"--init-from {source}: observation/action sizes {state['obs_dim']}/{state['act_dim']} "
-                             f"differ from this config's {self.env.obs_dim}/{self.env.act_dim}")
+                             f"differ from this config's {self.obs_dim}/{self.act_dim}")
         try:
             self.actor.load_state_dict(state["actor"])
             self.critic.load_state_dict(state["critic"])
@@ -206,7 +176,7 @@ class Trainer:
         The counters add the samples and hours the policy holds beyond the last run of its lineage (a
         distillation's own: its teacher's are in the checkpoint's lineage already), or all of them if it has none;
         for a snapshot of the checkpoint's own run (same lineage and config), only those beyond the checkpoint."""
-        if (payload["obs_dim"], payload["act_dim"]) != (self.env.obs_dim, self.env.act_dim):
+        if (payload["obs_dim"], payload["act_dim"]) != (self.obs_dim, self.act_dim):
             raise ValueError(f"--actor-from {source}: observation/action sizes differ from this config's")
         try:
             self.actor.load_state_dict(payload["actor"])
@@ -245,7 +215,7 @@ class Trainer:
         source_observes = saved_config(state["config"]).env.observe_heading
         if source_observes or not self.config.env.observe_heading:
             return state
-        new_dim = self.env.obs_dim
+        new_dim = self.obs_dim
         if state["obs_dim"] + HEADING_FEATURES != new_dim:
             return state  # some other difference: reported by the size check
         out = dict(state, obs_dim=new_dim)
@@ -301,53 +271,18 @@ class Trainer:
         load_adam_state(self.disc_opt, state["disc_opt"])
         for group in self.disc_opt.param_groups:
             group["lr"] = self.config.disc_lr
-        self.env.set_state(state["env"])
-        self.obs = state["obs"].copy()
+        self.collector.set_state({k: state.get(k) for k in ("env", "obs", "action_gen")})
+        self.force_max = float(state["env"]["force_max"])
         self.iteration_count, self.samples, self.wall_s = state["iteration"], state["samples"], state["wall_s"]
         self.history = list(state["history"])
         self.lineage = list(state.get("lineage", []))
-        if "action_gen" in state:
-            self.action_gen.set_state(state["action_gen"])
         self.pending = Rollout(**state["pending"]) if state.get("pending") is not None else None
 
     # -- one iteration --------------------------------------------------------------------------------
     def _collect(self, policy: Actor) -> Rollout:
-        """``steps_per_iter`` env steps with ``policy``; touches only the env, ``self.obs`` and the action
-        generator, so it can run in a background thread while the networks update."""
-        cfg, env = self.config, self.env
-        steps, n = cfg.steps_per_iter, env.n
-        t0 = time.perf_counter()
-        ro = Rollout(obs=np.empty((steps + 1, n, env.obs_dim), np.float32),
-                     actions=np.empty((steps, n, env.act_dim), np.float32),
-                     rewards=np.zeros((steps, n, len(self.columns)), np.float32), fell=np.zeros((steps, n), bool),
-                     cut=np.zeros((steps, n), bool), fake=np.empty((steps, n) + self.real.shape[1:], np.float32),
-                     com_speed=np.empty((steps, n), np.float32), double_support=np.empty((steps, n), bool))
-        for t in range(steps):
-            ro.obs[t] = self.obs
-            with torch.no_grad():
-                dist = policy.distribution(torch.from_numpy(self.obs))
-                noise = torch.randn(dist.mean.shape, generator=self.action_gen)
-                ro.actions[t] = (dist.mean + dist.stddev * noise).numpy()
-            p0 = time.perf_counter()
-            self.obs, r, ro.fell[t], ro.cut[t], info = env.step(ro.actions[t])
-            ro.physics_s += time.perf_counter() - p0
-            if self.config.split_quality:
-                ro.rewards[t, :, 1] = r[:, 0]
-                ro.rewards[t, :, 2:] = info["quality_terms"]
-            else:
-                ro.rewards[t, :, 1:] = r
-            ro.fake[t] = info["disc_windows"]
-            ro.com_speed[t] = np.hypot(info["com_velocity"][:, 0], info["com_velocity"][:, 1])
-            ro.double_support[t] = info["foot_contact"].all(axis=1)
-            ro.turned += int(info["turned"].sum())
-            if ro.cut[t].any():
-                ids = np.flatnonzero(ro.cut[t])
-                ro.final.append((t, ids, info["final_obs"][ids]))
-        ro.obs[steps] = self.obs
-        ro.survival = env.update_curriculum()
-        ro.force_max = env.force_max
-        ro.collect_s = time.perf_counter() - t0
-        return ro
+        """One batch with ``policy``, now (waits for a background collection first)."""
+        self.drain()
+        return self.collector.collect(policy)
 
     def _smoothness_samples(self, ro: Rollout) -> torch.Tensor | None:
         """Flat indices the smoothness loss may draw from (None: the loss is off)."""
@@ -405,6 +340,8 @@ class Trainer:
 
         self.iteration_count += 1
         self.samples += steps * n
+        self.force_max = ro.force_max
+        fall_rate = ro.angle_fall_rate if ro.angle_fall_rate is not None else np.full(1, np.nan)
         now = time.perf_counter()
         elapsed = now - self._last_done if self._last_done is not None else ro.collect_s + update_s
         self._last_done = now
@@ -415,9 +352,9 @@ class Trainer:
         out.update({"reward/total": float((raw_mean * np.asarray(column_weights(cfg), np.float32)).sum()),
                     "episode/fall_rate_per_step": float(ro.fell.mean()),
                     "episode/turned_out_per_step": ro.turned / ro.fell.size,
-                    "episode/unstable_resets": float(self.env.unstable_resets), "curriculum/force_max_N": ro.force_max,
-                    "curriculum/angle_fall_rate_max": float(self.env.angle_fall_rate.max()),
-                    "curriculum/angle_fall_rate_mean": float(self.env.angle_fall_rate.mean()),
+                    "episode/unstable_resets": float(ro.unstable_resets), "curriculum/force_max_N": ro.force_max,
+                    "curriculum/angle_fall_rate_max": float(np.max(fall_rate)),
+                    "curriculum/angle_fall_rate_mean": float(np.mean(fall_rate)),
                     "curriculum/survival": ro.survival, "perf/samples_per_s": steps * n / elapsed,
                     "perf/physics_fraction": ro.physics_s / elapsed, "perf/update_fraction": update_s / elapsed,
                     "perf/collect_fraction": ro.collect_s / elapsed, "ppo/std": self._mean_std()})
@@ -433,14 +370,13 @@ class Trainer:
         then run at the same time on the two cores."""
         if not self.config.overlap_update:
             return self._learn(self._collect(self.actor))
-        if self._future is not None:
-            self.pending, self._future = self._future.result(), None
+        self.drain()
         if self.pending is None:
             self._last_done = None
-            self.pending = self._collect(self.actor)
+            self.pending = self.collector.collect(self.actor)
         rollout, self.pending = self.pending, None
         self.behaviour.load_state_dict(self.actor.state_dict())
-        self._future = self._pool.submit(self._collect, self.behaviour)
+        self._future = self._pool.submit(self.collector.collect, self.behaviour)
         return self._learn(rollout)
 
     def drain(self) -> None:
@@ -451,7 +387,7 @@ class Trainer:
     def close(self) -> None:
         self.drain()
         self._pool.shutdown()
-        self.env.close()
+        self.collector.close()
 
     @torch.no_grad()
     def _mean_std(self) -> float:
@@ -495,7 +431,7 @@ class Trainer:
 def policy_payload(trainer: Trainer) -> dict[str, Any]:
     """What evaluation needs to rebuild the actor: its state, sizes and config."""
     return {"actor": trainer.actor.state_dict(), "actor_config": dataclasses.asdict(trainer.config.actor),
-            "obs_dim": trainer.env.obs_dim, "act_dim": trainer.env.act_dim, "samples": trainer.samples,
+            "obs_dim": trainer.obs_dim, "act_dim": trainer.act_dim, "samples": trainer.samples,
             "wall_s": trainer.wall_s, "env_config": dataclasses.asdict(trainer.config.env),
             "config_toml": config_to_toml(trainer.config), "humanoid_digest": humanoid_digest(),
             "lineage": [{k: v for k, v in run.items() if k != "config_toml"} for run in trainer.lineage]}
@@ -581,9 +517,9 @@ def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = Fals
                 trainer.history.append({k: stats[k] for k in ("samples", "wall_h", "probe/success_rate",
                                                               "curriculum/force_max_N", "reward/total")})
                 bar.write(f"iter {trainer.iteration_count} samples {trainer.samples} probe success "
-                          f"{stats['probe/success_rate']:.3f} F_max {trainer.env.force_max:g} N")
+                          f"{stats['probe/success_rate']:.3f} F_max {trainer.force_max:g} N")
             bar.update(config.samples_per_iter)
-            bar.set_postfix(sps=f"{stats['perf/samples_per_s']:.0f}", F=f"{trainer.env.force_max:g}",
+            bar.set_postfix(sps=f"{stats['perf/samples_per_s']:.0f}", F=f"{trainer.force_max:g}",
                             r=f"{stats['reward/total']:.3f}", refresh=False)
             if clock.tick():
                 break
