@@ -64,10 +64,10 @@ def _quiet_stderr():
         os.close(saved)
 
 
-def matmul_gflops(rows: int, inner: int, cols: int, seconds: float = 0.3) -> float:
-    """This machine's float32 rate (GFLOP/s) now, on the torch threads set, for a ``rows x inner`` by
-    ``inner x cols`` product (the shape of a first layer's minibatch product)."""
-    a, b = torch.randn(rows, inner), torch.randn(inner, cols)
+def matmul_gflops(rows: int, inner: int, cols: int, seconds: float = 0.3, dtype: torch.dtype = torch.float32) -> float:
+    """This machine's rate (GFLOP/s) now, on the torch threads set, for a ``rows x inner`` by ``inner x cols``
+    product (the shape of a first layer's minibatch product) in ``dtype``."""
+    a, b = torch.randn(rows, inner, dtype=dtype), torch.randn(inner, cols, dtype=dtype)
     torch.mm(a, b)
     count, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
@@ -96,8 +96,9 @@ def bench_train(config: TrainConfig | str | Path | None = None, iterations: int 
     waiting; ``physics_thread_speedup`` is raw physics on the scene threads over the same scenes stepped one
     after the other: how much a second thread adds on this machine (2 only if its cores are independent).
     ``update_mflop_per_sample`` counts the update's matrix products per sample, ``matmul_gflops`` times one
-    first-layer-sized float32 product here, and ``update_bound_samples_per_s`` (their ratio) is the most an
-    update on one core could keep up with if its products ran at that rate and nothing else took time."""
+    first-layer-sized product here in the actor's input-layer precision (bfloat16 or float32), and
+    ``update_bound_samples_per_s`` (their ratio) is the most an update on one core could keep up with if its
+    products ran at that rate and nothing else took time."""
     cfg = bench_config(config)
     note = slow_bf16_note(cfg)
     if note:
@@ -121,7 +122,8 @@ def bench_train(config: TrainConfig | str | Path | None = None, iterations: int 
         physics = float(np.mean([s["perf/physics_fraction"] for s in stats]))
         update = float(np.mean([s["perf/update_fraction"] for s in stats]))
         flops = update_matmul_flops(trainer)
-        gflops = matmul_gflops(cfg.ppo.minibatch_size, trainer.obs_dim, cfg.actor.hidden[0])
+        gflops = matmul_gflops(cfg.ppo.minibatch_size, trainer.obs_dim, cfg.actor.hidden[0],
+                               dtype=trainer.actor.input_dtype)
         trainer.drain()
         env.reset()
         raw = 0.5 * (raw_before + raw_physics_samples_per_s(env, raw_steps))

@@ -50,7 +50,8 @@ class FrozenActor:
         if math.isfinite(self.obs_clip):
             x = x.clamp(-self.obs_clip, self.obs_clip)
         for bf16, weight, bias in self.hidden:
-            x = self.activation((x.to(torch.bfloat16) @ weight).to(bias.dtype) + bias if bf16 else F.linear(x, weight, bias))
+            product = (x.to(torch.bfloat16) @ weight).to(bias.dtype) + bias if bf16 else F.linear(x, weight, bias)
+            x = self.activation(product)
         mean = F.linear(x, self.mean_weight, self.mean_bias)
         if self.log_std_head is not None:
             raw = F.linear(x, *self.log_std_head)
