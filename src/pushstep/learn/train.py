@@ -120,8 +120,6 @@ class Trainer:
                               obs_mirror=observation_mirror(OBS_FRAMES, cfg.env.observe_heading))
         self._future: Future | None = None
         """The background collection's pending batch (``.result()``), if one runs."""
-        self.force_max = cfg.env.curriculum_start_N
-        """The curriculum's maximum push force after the latest batch."""
         self.pending: Rollout | None = None
         self._last_done: float | None = None
         self.iteration_count = 0
@@ -130,6 +128,11 @@ class Trainer:
         self.history: list[dict[str, float]] = []
         self.lineage: list[dict[str, Any]] = []
         """Runs this one was initialised from (path, samples, wall seconds), oldest first."""
+
+    @property
+    def force_max(self) -> float:
+        """The curriculum's current maximum push force (the collector's env holds it)."""
+        return self.collector.env.force_max
 
     # -- state ----------------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
@@ -272,7 +275,6 @@ class Trainer:
         for group in self.disc_opt.param_groups:
             group["lr"] = self.config.disc_lr
         self.collector.set_state({k: state.get(k) for k in ("env", "obs", "action_gen")})
-        self.force_max = float(state["env"]["force_max"])
         self.iteration_count, self.samples, self.wall_s = state["iteration"], state["samples"], state["wall_s"]
         self.history = list(state["history"])
         self.lineage = list(state.get("lineage", []))
@@ -340,7 +342,6 @@ class Trainer:
 
         self.iteration_count += 1
         self.samples += steps * n
-        self.force_max = ro.force_max
         fall_rate = ro.angle_fall_rate if ro.angle_fall_rate is not None else np.full(1, np.nan)
         now = time.perf_counter()
         elapsed = now - self._last_done if self._last_done is not None else ro.collect_s + update_s
