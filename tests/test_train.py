@@ -226,3 +226,28 @@ def test_the_still_stance_smoothness_draws_only_from_agents_standing_still():
     everywhere = Trainer(replace(base, ppo=replace(base.ppo, smoothness_weight=0.1)))._smoothness_samples(ro).numpy()
     assert set(picked) <= set(everywhere) and len(picked) < len(everywhere)
     assert 0 < trainer.iteration()["ppo/smoothness_pool_fraction"] < 1
+
+
+def test_reward_weight_warmup_moves_linearly_to_eq1_and_reaches_the_update():
+    from pushstep.learn.train import Trainer
+
+    base = smoke()
+    per = base.samples_per_iter
+    cfg = replace(base, reward_weights_warmup=(0.2, 0.6, 0.2), reward_weights_warmup_samples=4 * per)
+    assert cfg.weights_at(0) == (0.2, 0.6, 0.2)
+    np.testing.assert_allclose(cfg.weights_at(2 * per), (0.4, 0.4, 0.2))
+    assert cfg.weights_at(4 * per) == tuple(cfg.reward_weights) == cfg.weights_at(10**9)
+    assert base.weights_at(0) == tuple(base.reward_weights)  # no warm-up: Eq. 1's weights from the start
+    trainer = Trainer(cfg)
+    seen = [trainer.iteration()["reward/weight_imitation"] for _ in range(2)]
+    np.testing.assert_allclose(seen, [0.2, 0.3], rtol=1e-6)
+    np.testing.assert_allclose(trainer.ppo.reward_weights.numpy(), (0.3, 0.5, 0.2), rtol=1e-6)
+    assert "reward/weight_imitation" not in Trainer(base).iteration()
+
+
+@pytest.mark.parametrize("field,value", [("reward_weights_warmup", (0.2, 0.8)),
+                                         ("reward_weights_warmup", (0.2, float("nan"), 0.2)),
+                                         ("reward_weights_warmup_samples", -1)])
+def test_bad_reward_weight_warmup_is_refused_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        replace(smoke(), **{field: value})

@@ -55,10 +55,11 @@ def reward_columns(config: TrainConfig) -> tuple[str, ...]:
     return SPLIT_COLUMNS if config.split_quality else COLUMNS
 
 
-def column_weights(config: TrainConfig) -> tuple[float, ...]:
+def column_weights(config: TrainConfig, samples: int | None = None) -> tuple[float, ...]:
     """Eq. 1's weights per reward column: w_q split over the quality terms by ``env.rewards.quality_shares``
-    where they are columns."""
-    w_i, w_g, w_q = config.reward_weights
+    where they are columns. ``samples``: the run's sample count, for a warm-up of the weights
+    (``TrainConfig.reward_weights_warmup``); None: the final weights."""
+    w_i, w_g, w_q = config.reward_weights if samples is None else config.weights_at(samples)
     if not config.split_quality:
         return (w_i, w_g, w_q)
     return (w_i, w_g) + tuple(w_q * float(share) for share in config.env.rewards.quality_shares)
@@ -330,6 +331,8 @@ class Trainer:
             actor_input = actor_input[: steps * n]
             critic_input = actor_input if same else critic_input[: steps * n]
             logp = self.actor.distribution_normalised(actor_input).log_prob(act_t).sum(-1)
+        weights = column_weights(cfg, self.samples)
+        self.ppo.reward_weights = torch.tensor(weights, dtype=torch.float32)
         adv, ret = self.ppo.advantages(rew_t, values, torch.from_numpy(ro.fell), torch.from_numpy(ro.cut), at_timeout)
         smooth_pool = self._smoothness_samples(ro)
         stats = self.ppo.update(PPOBatch(obs=flat_obs, actions=act_t, logp=logp, advantages=adv.reshape(steps * n, -1),
@@ -350,7 +353,9 @@ class Trainer:
         out = {f"reward/{c}": float(raw_mean[k]) for k, c in enumerate(self.columns)}
         if cfg.split_quality:
             out["reward/quality"] = float(raw_mean[2:].mean())
-        out.update({"reward/total": float((raw_mean * np.asarray(column_weights(cfg), np.float32)).sum()),
+        if cfg.reward_weights_warmup is not None:
+            out["reward/weight_imitation"] = weights[0]
+        out.update({"reward/total": float((raw_mean * np.asarray(weights, np.float32)).sum()),
                     "episode/fall_rate_per_step": float(ro.fell.mean()),
                     "episode/turned_out_per_step": ro.turned / ro.fell.size,
                     "episode/unstable_resets": float(ro.unstable_resets), "curriculum/force_max_N": ro.force_max,

@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import json
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -67,6 +68,13 @@ class TrainConfig:
     """Discriminator steps per iteration."""
     reward_weights: tuple[float, float, float] = WEIGHTS
     """Eq. 1 weights (imitation, balance, quality)."""
+    reward_weights_warmup: tuple[float, float, float] | None = None
+    """Eq. 1 weights at sample 0 of a run trained from scratch; they move linearly to ``reward_weights`` over
+    ``reward_weights_warmup_samples`` and stay there. None: ``reward_weights`` throughout. A light imitation
+    weight at first lets the policy find stepping before the discriminator, which rejects clumsy first steps,
+    holds it to the clips' style (session 25)."""
+    reward_weights_warmup_samples: int = 0
+    """Length of that warm-up in samples (counted from the run's sample 0)."""
     split_quality: bool = False
     """Give r_quality's three terms (foot, heading, effort) a critic head each, weighted w_q times their
     ``env.rewards.quality_shares`` (1/3 each by default), so that each term's advantage is standardised on its
@@ -102,6 +110,24 @@ class TrainConfig:
     disc: DiscriminatorConfig = field(default_factory=lambda: DiscriminatorConfig(hidden=(256, 128), instance_noise=0.5))
     """Discriminator network (hinge with instance noise; DiscriminatorConfig.calibration_weight says why not
     calibrated)."""
+
+    def __post_init__(self) -> None:
+        if self.reward_weights_warmup is not None:
+            if len(self.reward_weights_warmup) != len(self.reward_weights) or not all(
+                    math.isfinite(w) and w >= 0 for w in self.reward_weights_warmup):
+                raise ValueError(f"reward_weights_warmup must be {len(self.reward_weights)} finite weights >= 0, "
+                                 f"got {self.reward_weights_warmup!r}")
+        if not (isinstance(self.reward_weights_warmup_samples, int) and self.reward_weights_warmup_samples >= 0):
+            raise ValueError(f"reward_weights_warmup_samples must be an integer >= 0, "
+                             f"got {self.reward_weights_warmup_samples!r}")
+
+    def weights_at(self, samples: int) -> tuple[float, ...]:
+        """Eq. 1's (imitation, balance, quality) weights after ``samples`` samples of the run."""
+        final = tuple(float(w) for w in self.reward_weights)
+        if self.reward_weights_warmup is None or samples >= self.reward_weights_warmup_samples:
+            return final
+        share = samples / self.reward_weights_warmup_samples
+        return tuple((1 - share) * float(w0) + share * w for w0, w in zip(self.reward_weights_warmup, final))
 
     @property
     def samples_per_iter(self) -> int:
