@@ -105,6 +105,14 @@ def add_eval_parser(subparsers) -> argparse.ArgumentParser:
     back.add_argument("--seed", type=int, default=0)
     back.add_argument("--json", required=True, help="results file")
     back.set_defaults(func=_eval_turnback)
+    falls = sub.add_parser("falls", help="where a policy falls in its training env at a fixed curriculum F_max "
+                                         "(by push force, impulse, direction, start kind)")
+    falls.add_argument("--policy", default=None, help="policy.pt or checkpoint.pt (default: policies/pretrain.pt)")
+    falls.add_argument("--force-max", type=float, required=True, help="curriculum F_max to hold, newtons")
+    falls.add_argument("--episodes", type=int, default=800)
+    falls.add_argument("--seed", type=int, default=0)
+    falls.add_argument("--json", required=True, help="results file")
+    falls.set_defaults(func=_eval_falls)
     summary = sub.add_parser("summary", help="pool one policy's `eval pretrain` results over seeds (Wilson interval)")
     summary.add_argument("results", nargs="+", help="`eval pretrain --json` files, one per seed")
     summary.add_argument("--target", type=float, default=0.95, help="success_rate_le_200N to clear")
@@ -150,6 +158,30 @@ def _eval_summary(args: argparse.Namespace) -> int:
     phases = summary["foot_slip_cm_by_phase"]
     if phases is not None:
         print("foot_slip_cm_by_phase: " + ", ".join(f"{phase} {cm:.1f} cm" for phase, cm in phases.items()))
+    return 0
+
+
+def _eval_falls(args: argparse.Namespace) -> int:
+    from pushstep.experiments.pretrain_eval import DEFAULT_POLICY, load_policy
+    from pushstep.io.atomic import write_json
+    from pushstep.learn.fall_census import fall_census
+    from pushstep.learn.train import load_reference
+    from pushstep.learn.train_config import TrainConfig
+
+    if args.episodes <= 0:
+        raise ValueError(f"--episodes must be positive, got {args.episodes}")
+    actor, env_config, _ = load_policy(args.policy or DEFAULT_POLICY)
+    reference = None
+    if env_config.reference_start_probability > 0:
+        reference = load_reference(TrainConfig(env=env_config))[1]  # the packaged clips' frames
+    result = fall_census(actor, env_config, args.force_max, args.episodes, args.seed, reference)
+    result["policy"] = str(args.policy or DEFAULT_POLICY)
+    write_json(args.json, result)
+    pushed = result["neutral_pushed"]
+    print(f"episodes {result['episodes']}, fall_rate {result['fall_rate']:.3f}; neutral pushed "
+          f"{pushed['episodes']} fell {pushed['fall_rate']:.3f}; by force: " + ", ".join(
+              f"{r['low']:g}-{r['high']:g} N {r['fall_rate']:.2f} ({r['episodes']})"
+              for r in result["pushed_by_force_N"] if r["episodes"]))
     return 0
 
 
