@@ -168,8 +168,6 @@ def _eval_falls(args: argparse.Namespace) -> int:
     from pushstep.learn.train import load_reference
     from pushstep.learn.train_config import TrainConfig
 
-    if args.episodes <= 0:
-        raise ValueError(f"--episodes must be positive, got {args.episodes}")
     actor, env_config, _ = load_policy(args.policy or DEFAULT_POLICY)
     reference = None
     if env_config.reference_start_probability > 0:
@@ -179,7 +177,7 @@ def _eval_falls(args: argparse.Namespace) -> int:
     write_json(args.json, result)
     pushed = result["neutral_pushed"]
     print(f"episodes {result['episodes']}, fall_rate {result['fall_rate']:.3f}; neutral pushed "
-          f"{pushed['episodes']} fell {pushed['fall_rate']:.3f}; by force: " + ", ".join(
+          f"{pushed['episodes']} fell {pushed['fall_rate'] or 0.0:.3f}; by force: " + ", ".join(
               f"{r['low']:g}-{r['high']:g} N {r['fall_rate']:.2f} ({r['episodes']})"
               for r in result["pushed_by_force_N"] if r["episodes"]))
     return 0
