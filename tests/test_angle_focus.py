@@ -61,6 +61,20 @@ def test_env_rates_rise_in_the_sector_of_the_pushes_that_fell_and_survive_a_stat
     env.close()
 
 
+def test_focus_waits_for_the_curriculum_force_it_is_switched_on_at():
+    cfg = EnvConfig(n_envs=2, n_scenes=1, episode_s=3.0, angle_focus_share=1.0, angle_focus_from_N=100.0)
+    env = PushRecoveryEnv(cfg, seed=0)
+    env.angle_fall_rate[:] = 0.0
+    env.angle_fall_rate[0] = 1.0  # every fall from behind: the focused draws land mostly in sector 0
+    env.force_max = 90.0
+    below = env._sample_pushes(4000)["angle"]
+    env.force_max = 100.0
+    at = env._sample_pushes(4000)["angle"]
+    env.close()
+    assert np.mean(below < 22.5) == pytest.approx(1 / 16, abs=0.02)
+    assert np.mean(at < 22.5) == pytest.approx(1.05 / (1.0 + 16 * 0.05), abs=0.03)
+
+
 def test_focus_config_is_validated():
     with pytest.raises(ValueError, match="angle_focus_share"):
         EnvConfig(angle_focus_share=1.5)
@@ -68,3 +82,5 @@ def test_focus_config_is_validated():
         EnvConfig(angle_focus_share=0.5, angle_focus_floor=0.0)
     with pytest.raises(ValueError, match="angle_focus_memory"):
         EnvConfig(angle_focus_memory=0.0)
+    with pytest.raises(ValueError, match="angle_focus_from_N"):
+        EnvConfig(angle_focus_share=0.5, angle_focus_from_N=-1.0)

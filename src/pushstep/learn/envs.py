@@ -68,6 +68,10 @@ class EnvConfig:
     angle_focus_floor: float = 0.05
     """Added to every sector's fall rate before normalising: a sector the policy never falls in still gets
     floor / (sum of rates + sectors * floor) of the focused draws."""
+    angle_focus_from_N: float = 0.0
+    """The focus applies only while the curriculum's F_max is at least this (0 = from the start). Session 27: the
+    focus from sample 0 kept F_max at 80 N to 16.6M samples (the uniform run reached 150 N by then), so a recipe
+    may switch it on once the policy steps."""
     push_force_N: tuple[float, float] = (70.0, 200.0)
     """Push magnitude range once the curriculum is complete."""
     push_duration_s: tuple[float, float] = (0.7, 1.3)
@@ -158,6 +162,8 @@ class EnvConfig:
             raise ValueError(f"angle_focus_memory must be in (0, 1], got {self.angle_focus_memory!r}")
         if self.angle_focus_floor < 0.0 or (self.angle_focus_floor == 0.0 and self.angle_focus_share > 0):
             raise ValueError(f"angle_focus_floor must be > 0 (>= 0 without focus), got {self.angle_focus_floor!r}")
+        if self.angle_focus_from_N < 0.0:
+            raise ValueError(f"angle_focus_from_N must be >= 0, got {self.angle_focus_from_N!r}")
         if not 0.0 <= self.reference_start_probability <= 1.0:
             raise ValueError("reference_start_probability must be in [0, 1]")
         if not 0.0 <= self.reference_turn_share <= 1.0:
@@ -317,8 +323,8 @@ class PushRecoveryEnv:
         progress = np.clip((self.force_max - cfg.curriculum_start_N) / span, 0.0, 1.0)
         lo = progress * cfg.push_force_N[0]
         force = rng.uniform(lo, max(self.force_max, lo), count) * (rng.random(count) >= cfg.no_push_probability)
-        angle = sample_angles(rng, count, *cfg.push_angle_deg, self.angle_fall_rate, cfg.angle_focus_share,
-                              cfg.angle_focus_floor)
+        share = cfg.angle_focus_share if self.force_max >= cfg.angle_focus_from_N else 0.0
+        angle = sample_angles(rng, count, *cfg.push_angle_deg, self.angle_fall_rate, share, cfg.angle_focus_floor)
         return {"angle": angle, "force": force,
                 "duration": rng.uniform(*cfg.push_duration_s, count), "onset": rng.uniform(*cfg.push_onset_s, count),
                 "wall": rng.random(count) < cfg.wall_probability}

@@ -22,7 +22,7 @@ RESUME_MAY_CHANGE = ("total_samples", "checkpoint_minutes", "probe_every_iters",
                      "overlap_update", "actor.bf16_input_layer", "critic.bf16_input_layer", "actor.bf16_hidden_layers",
                      "critic.bf16_hidden_layers", "env.heading_limit_deg", "env.heading_offset_probability",
                      "env.heading_offset_deg", "env.reference_turn_share", "env.angle_focus_share",
-                     "env.angle_focus_memory", "env.angle_focus_floor",
+                     "env.angle_focus_memory", "env.angle_focus_floor", "env.angle_focus_from_N",
                      "env.rewards.heading_progress_weight", "env.rewards.foot_slide_scale_m",
                      "env.rewards.quality_shares", "actor.min_std",
                      "ppo.smoothness_weight", "ppo.smoothness_samples", "ppo.smoothness_still_speed")
