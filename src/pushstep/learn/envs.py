@@ -69,8 +69,8 @@ class EnvConfig:
     """Added to every sector's fall rate before normalising: a sector the policy never falls in still gets
     floor / (sum of rates + sectors * floor) of the focused draws."""
     angle_focus_from_N: float = 0.0
-    """The focus applies only while the curriculum's F_max is at least this (0 = from the start). Session 27: the
-    focus from sample 0 kept F_max at 80 N to 16.6M samples (the uniform run reached 150 N by then), so a recipe
+    """The focus applies only while the curriculum's F_max is at least this (0 = from the start). The focus from
+    sample 0 held F_max at 70-90 N for 16.6M samples (uniform directions: 140 N by 16.0M; session 27), so a recipe
     may switch it on once the policy steps."""
     push_force_N: tuple[float, float] = (70.0, 200.0)
     """Push magnitude range once the curriculum is complete."""
