@@ -169,6 +169,32 @@ def test_heading_features_show_the_turn_that_link_features_cannot():
         env.close()
 
 
+def test_the_preferred_leg_is_observed_drawn_per_episode_and_kept_by_a_checkpoint():
+    cfg = EnvConfig(n_envs=16, n_scenes=1, episode_s=0.5, no_push_probability=1.0, observe_lead_leg=True)
+    env, plain = PushRecoveryEnv(cfg, seed=3), small_env(observe_heading=False)
+    try:
+        assert env.obs_dim == plain.obs_dim + 1
+        obs = env.reset()
+        np.testing.assert_array_equal(obs[:, -1], env.lead_leg)
+        assert set(np.unique(obs[:, -1])) == {-1.0, 1.0}  # both legs among 16 agents (p = 1 - 2^-15)
+        first = env.lead_leg.copy()
+        for _ in range(3):
+            obs, *_ = env.step(np.zeros((env.n, env.act_dim)))
+            np.testing.assert_array_equal(obs[:, -1], first)  # fixed within an episode
+        saved = env.get_state()
+        env.reset_agents(np.arange(env.n))
+        assert not np.array_equal(env.lead_leg, first)  # a new draw for the new episodes
+        env.set_state(saved)
+        np.testing.assert_array_equal(env.observe()[:, -1], first)
+        env.reset_agents(np.arange(2), pushes={"angle": np.zeros(2), "force": np.zeros(2), "duration": np.ones(2),
+                                              "onset": np.ones(2), "wall": np.zeros(2, bool),
+                                              "lead_leg": np.array([1.0, -1.0])})
+        np.testing.assert_array_equal(env.lead_leg[:2], [1.0, -1.0])
+    finally:
+        env.close()
+        plain.close()
+
+
 def test_turn_features_see_a_whole_body_turn_that_the_link_features_cannot():
     from scipy.spatial.transform import Rotation
 

@@ -24,6 +24,15 @@ def test_mirrors_are_involutions():
     assert not np.allclose(m(obs), obs)
 
 
+def test_the_mirror_of_a_left_footed_agent_is_right_footed():
+    rng = np.random.default_rng(1)
+    obs = rng.normal(size=(3, OBS_FRAMES * 16 * 15 + 3))
+    m, plain = observation_mirror(OBS_FRAMES, True, True), observation_mirror(OBS_FRAMES, True)
+    np.testing.assert_array_equal(m(obs)[:, :-1], plain(obs[:, :-1]))  # the body and heading as before
+    np.testing.assert_array_equal(m(obs)[:, -1], -obs[:, -1])
+    np.testing.assert_array_equal(m(m(obs)), obs)
+
+
 def _observe(history):
     pos, rot, lin, ang = (np.stack(h[-OBS_FRAMES:], axis=1) for h in history)
     obs = observation(pos, rot, lin, ang)

@@ -28,17 +28,23 @@ def _policy_file(tmp_path, env_config: EnvConfig):
     return path
 
 
-@pytest.mark.parametrize("smoothing,observe_heading", [(0.0, False), (0.5, False), (0.5, True)])
-def test_controller_reproduces_the_env_targets(tmp_path, smoothing, observe_heading):
+@pytest.mark.parametrize("smoothing,observe_heading,lead_leg", [(0.0, False, False), (0.5, False, False),
+                                                                 (0.5, True, False), (0.5, True, True)])
+def test_controller_reproduces_the_env_targets(tmp_path, smoothing, observe_heading, lead_leg):
     cfg = EnvConfig(n_envs=2, n_scenes=1, episode_s=2.0, no_push_probability=1.0, joint_noise_rad=0.0,
-                    action_smoothing=smoothing, observe_heading=observe_heading)
+                    action_smoothing=smoothing, observe_heading=observe_heading, observe_lead_leg=lead_leg)
     path = _policy_file(tmp_path, cfg)
     actor, loaded_cfg, _ = load_policy(path)
     assert loaded_cfg.action_smoothing == smoothing
     act = deterministic(actor)
-    control = load_controller(path)
     env = PushRecoveryEnv(cfg, seed=1, auto_reset=False)
     obs = env.reset(noise=False)
+    if lead_leg:
+        env.lead_leg[:] = [1.0, -1.0]
+        obs = env.observe()
+        with pytest.raises(ValueError, match="lead_leg"):
+            load_controller(path, lead_leg=np.array([1.0, 0.0]))(env.parts[0].sim)
+    control = load_controller(path, lead_leg=env.lead_leg.copy() if lead_leg else None)
     sim = env.parts[0].sim
     previous = env.prev_targets.copy()
     for _ in range(8):

@@ -128,6 +128,17 @@ def test_init_from_a_run_blind_to_the_heading_widens_its_networks(tmp_path, caps
     assert new["obs_dim"] == old["obs_dim"] + 2 and new["env_config"]["observe_heading"]
 
 
+def test_init_from_a_run_without_the_preferred_leg_widens_its_networks(tmp_path, capsys):
+    plain = smoke(8 * 32)
+    a = train_pretrain(plain, tmp_path / "a", progress=False)
+    footed = replace(plain, total_samples=a["samples"] + 8 * 32, env=replace(plain.env, observe_lead_leg=True))
+    train_pretrain(footed, tmp_path / "b", progress=False, init_from=tmp_path / "a" / "checkpoint.pt")
+    assert "did not observe the preferred leg" in capsys.readouterr().out
+    old = torch.load(tmp_path / "a" / "policy.pt", weights_only=False)
+    new = torch.load(tmp_path / "b" / "policy.pt", weights_only=False)
+    assert new["obs_dim"] == old["obs_dim"] + 1 and new["env_config"]["observe_lead_leg"]
+
+
 def test_init_from_a_run_without_turn_features_widens_its_discriminator(tmp_path, capsys):
     plain = smoke(8 * 32)
     a = train_pretrain(plain, tmp_path / "a", progress=False)

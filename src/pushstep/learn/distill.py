@@ -177,7 +177,8 @@ class Distiller:
         obs_dim, act_dim = payload["obs_dim"], payload["act_dim"]
         teacher = fp32_actor(actor.state_dict(), obs_dim, act_dim, actor.config)
         teacher.eval()
-        self.teacher = MirrorTeacher(teacher, observation_mirror(OBS_FRAMES, self.env_config.observe_heading),
+        self.teacher = MirrorTeacher(teacher, observation_mirror(OBS_FRAMES, self.env_config.observe_heading,
+                                                                      self.env_config.observe_lead_leg),
                                      action_mirror())
         self.student = fp32_actor(actor.state_dict(), obs_dim, act_dim, actor.config)
         self.params = [p for name, p in self.student.named_parameters() if not name.startswith("log_std")]

@@ -21,7 +21,8 @@ from pushstep.body.skeleton import SITE_NAMES, load_humanoid_model, skeleton
 from pushstep.learn import rewards as R
 from pushstep.learn.angle_focus import sample_angles, sector_of, update_fall_rates
 from pushstep.learn.features import observation_and_windows, pose_windows
-from pushstep.learn.observations import HEADING_FEATURES, LINK_FEATURES, heading_features, observation, yaw_of
+from pushstep.learn.observations import (HEADING_FEATURES, LEAD_LEG_FEATURES, LINK_FEATURES, heading_features,
+                                         observation, yaw_of)
 from pushstep.learn.reference_states import ReferenceStates
 from pushstep.physics.contacts import contact_table
 from pushstep.physics.measures import (FALL_HEAD_HEIGHT_M, body_velocities, centre_of_pressure, foot_sliding_increment,
@@ -51,7 +52,8 @@ class EnvConfig:
     spacing_m: float = 6.0
     """Distance between neighbouring agents of the grid (isolated: they never touch)."""
     wall_probability: float = 0.5
-    """Chance that an episode has the wall 1 m ahead (the dataset's wall, prompting arm raising)."""
+    """Chance that a neutral-stance episode has the wall 1 m ahead (the dataset's wall, prompting arm raising);
+    reference starts take their clip's wall. The wall is not observed, and the evaluation runs without it."""
     wall_distance_m: float = 1.0
     """Distance from the pelvis to the wall's near face."""
     push_angle_deg: tuple[float, float] = (0.0, 360.0)
@@ -123,6 +125,14 @@ class EnvConfig:
     """Append :func:`~pushstep.learn.observations.heading_features` (the start heading in the current heading
     frame) to the observation. Without it r_heading is unobservable: the link features do not change when the
     whole body turns, so a policy turned by a push cannot know it should turn back."""
+    observe_lead_leg: bool = False
+    """Give every agent a preferred stepping leg, left or right with equal chance per episode, and append it to
+    the observation (+1 left, -1 right; :data:`~pushstep.learn.observations.LEAD_LEG_FEATURES`). Why: a
+    mirror-symmetric policy's mean action is symmetric in a symmetric state, so pushed straight from the front
+    it cannot choose a leg to step with, and only the exploration noise makes it step in training (session 28:
+    noise in the first 0.5 s after the onset alone raised the mean policy's Table-1 success at 180 deg from
+    0.22 to 0.69). With the leg observed, the mirror maps a left-footed agent to a right-footed one, and the
+    mean can break the tie."""
     disc_heading: bool = False
     """Give every frame of the discriminator windows the turn from the episode's reference heading (cos, sin;
     :func:`~pushstep.learn.features.pose_windows`); the reference clips' windows get theirs from each clip's
@@ -223,7 +233,8 @@ class PushRecoveryEnv:
                                     int(scene.model.geom_contype[geoms[0]]), int(scene.model.geom_conaffinity[geoms[0]])))
         self.pool = ThreadPoolExecutor(cfg.n_scenes) if cfg.n_scenes > 1 else None
         self.n_bodies = len(sk.body_names)
-        self.obs_dim = OBS_FRAMES * self.n_bodies * LINK_FEATURES + (HEADING_FEATURES if cfg.observe_heading else 0)
+        self.obs_dim = (OBS_FRAMES * self.n_bodies * LINK_FEATURES + (HEADING_FEATURES if cfg.observe_heading else 0)
+                        + (LEAD_LEG_FEATURES if cfg.observe_lead_leg else 0))
         self.act_dim = sk.dof
         self.mass = sk.mass
         self.origin = np.concatenate([p.sim.scene.layout.positions for p in self.parts])
@@ -237,6 +248,8 @@ class PushRecoveryEnv:
         """(N,) |turn| from the start heading at the episode's first frame (radians): the heading offset of a
         turned start, or a turning clip's frame; ``heading_limit_deg`` counts beyond it."""
         self.wall_on = np.zeros(self.n, dtype=bool)
+        self.lead_leg = np.ones(self.n)
+        """(N,) preferred stepping leg of each agent's episode, +1 left, -1 right (``observe_lead_leg``)."""
         self.push_force = np.zeros(self.n)
         self.prev_targets = np.tile(sk.neutral_qpos[7:], (self.n, 1))
         """(N, J) PD targets of the last control step (the low-pass state of ``action_smoothing``)."""
@@ -297,11 +310,14 @@ class PushRecoveryEnv:
         return self._with_heading(obs, rows)
 
     def _with_heading(self, obs: np.ndarray, rows) -> np.ndarray:
-        """``obs`` of agents ``rows`` with the heading features appended where the config observes them."""
-        if not self.config.observe_heading:
-            return obs
-        heading = yaw_of(self.hist_rot[rows, -1, 0])
-        return np.concatenate([obs, heading_features(heading, self.heading0[rows])], axis=1)
+        """``obs`` of agents ``rows`` with the heading features and the preferred leg appended where the config
+        observes them."""
+        extra = []
+        if self.config.observe_heading:
+            extra.append(heading_features(yaw_of(self.hist_rot[rows, -1, 0]), self.heading0[rows]))
+        if self.config.observe_lead_leg:
+            extra.append(self.lead_leg[rows, None].astype(np.float32))
+        return np.concatenate([obs, *extra], axis=1) if extra else obs
 
     def _disc_heading_ref(self) -> np.ndarray | None:
         return self.heading0 if self.config.disc_heading else None
@@ -332,7 +348,8 @@ class PushRecoveryEnv:
     def reset_agents(self, ids: np.ndarray, pushes: dict[str, np.ndarray] | None = None,
                      noise: bool = True) -> None:
         """Start new episodes for global agent ``ids``: neutral pose (+ joint noise), a new push, wall on/off.
-        ``pushes`` (keys angle, force, duration, onset, wall; arrays like ``ids``) overrides the sampling."""
+        ``pushes`` (keys angle, force, duration, onset, wall, optionally lead_leg; arrays like ``ids``) overrides
+        the sampling."""
         ids = np.asarray(ids, dtype=int)
         if len(ids) == 0:
             return
@@ -398,6 +415,8 @@ class PushRecoveryEnv:
             self._heading_offset[ids[moved]] = angle[moved]
         self.wall_on[ids] = p["wall"]
         self.push_force[ids] = p["force"]
+        if cfg.observe_lead_leg:
+            self.lead_leg[ids] = p["lead_leg"] if "lead_leg" in p else self.rng.choice([-1.0, 1.0], len(ids))
 
     def push_status(self) -> dict[str, np.ndarray]:
         """Per agent: ``angle_deg`` of its episode's push (from the layout heading, 0 here), ``force_N``, and
@@ -552,7 +571,7 @@ class PushRecoveryEnv:
                          "contype": m.geom_contype.copy(), "conaffinity": m.geom_conaffinity.copy(),
                          "group": m.geom_group.copy()})
         keep = ("force_max", "angle_fall_rate", "episode_step", "heading0", "start_turn", "wall_on", "push_force",
-                "from_reference", "_finished", "hist_pos", "hist_rot", "hist_lin", "hist_ang", "prev_feet",
+                "lead_leg", "from_reference", "_finished", "hist_pos", "hist_rot", "hist_lin", "hist_ang", "prev_feet",
                 "prev_contact", "prev_targets", "state")
         return {"sims": sims, "rng": self.rng.bit_generator.state,
                 **{k: _copy(getattr(self, k)) for k in keep}}

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from pushstep.body.skeleton import skeleton
-from pushstep.learn.observations import HEADING_FEATURES, LINK_FEATURES
+from pushstep.learn.observations import HEADING_FEATURES, LEAD_LEG_FEATURES, LINK_FEATURES
 
 _REFLECT = np.array([1.0, -1.0, 1.0])
 _PSEUDO = np.array([-1.0, 1.0, -1.0])
@@ -66,9 +66,10 @@ def action_mirror() -> SignedPermutation:
 
 
 @lru_cache(maxsize=None)
-def observation_mirror(frames: int, heading: bool) -> SignedPermutation:
+def observation_mirror(frames: int, heading: bool, lead_leg: bool = False) -> SignedPermutation:
     """Mirror of :func:`pushstep.learn.observations.observation` vectors of ``frames`` frames, with the
-    heading features at the end if ``heading``."""
+    heading features after them if ``heading`` and the preferred leg last if ``lead_leg`` (the mirror image
+    of a left-footed agent is right-footed)."""
     bodies = list(skeleton().body_names)
     body_index = np.array([bodies.index(_swap_side(b)) for b in bodies])
     per_link_sign = np.concatenate([_REFLECT, _SIX, _REFLECT, _PSEUDO])
@@ -84,6 +85,10 @@ def observation_mirror(frames: int, heading: bool) -> SignedPermutation:
         index.extend([start, start + 1])
         sign.extend([1.0, -1.0])
         assert HEADING_FEATURES == 2
+    if lead_leg:
+        index.append(len(index))
+        sign.append(-1.0)
+        assert LEAD_LEG_FEATURES == 1
     return SignedPermutation(np.array(index), np.array(sign))
 
 

@@ -5,6 +5,7 @@ along the pelvis heading, z up. Every past frame is expressed in it, so the poli
 are the first two columns of the rotation matrix (the continuous "6D" form: no quaternion sign flips).
 Optionally (:func:`heading_features`) the start heading as seen from the latest frame is appended: the link
 features are heading-invariant by construction, so without it the policy cannot tell how far it has turned.
+Optionally the agent's preferred stepping leg follows (:data:`LEAD_LEG_FEATURES`).
 All functions are pure and vectorised over a leading agent axis N.
 """
 from __future__ import annotations
@@ -17,6 +18,9 @@ LINK_FEATURES = 15
 
 HEADING_FEATURES = 2
 """cos and sin of the turn back to the start heading."""
+
+LEAD_LEG_FEATURES = 1
+"""The agent's preferred stepping leg, +1 left or -1 right (appended after the heading features)."""
 
 
 def yaw_of(rotation: np.ndarray) -> np.ndarray:

@@ -24,8 +24,10 @@ def default_policy_path() -> Path | None:
     return SHIPPED if SHIPPED.is_file() else None
 
 
-def load_controller(path: str | Path) -> Callable:
-    """Controller of the policy in ``path`` (a ``policy.pt`` or training ``checkpoint.pt``)."""
+def load_controller(path: str | Path, lead_leg: np.ndarray | None = None, seed: int = 0) -> Callable:
+    """Controller of the policy in ``path`` (a ``policy.pt`` or training ``checkpoint.pt``). For a policy that
+    observes a preferred stepping leg (``observe_lead_leg``): ``lead_leg`` (N,) gives each agent's, +1 left,
+    -1 right; without it every agent gets one at random (seeded by ``seed``), like a population."""
     from pushstep.experiments.pretrain_eval import load_policy
 
     actor, env_config, _ = load_policy(path)
@@ -48,6 +50,14 @@ def load_controller(path: str | Path) -> Callable:
             heading = yaw_of(state["rot"][:, 0])
             start = history.setdefault("start_heading", heading.copy())  # as in training: the heading at the start
             obs = np.concatenate([obs, heading_features(heading, start)], axis=1)
+        if env_config.observe_lead_leg:
+            if "lead_leg" not in history:
+                legs = (np.random.default_rng(seed).choice([-1.0, 1.0], len(obs)) if lead_leg is None
+                        else np.asarray(lead_leg, float))
+                if legs.shape != (len(obs),) or not np.all(np.abs(legs) == 1.0):
+                    raise ValueError(f"lead_leg: needs one +1 or -1 per agent ({len(obs)}), got {legs!r}")
+                history["lead_leg"] = legs
+            obs = np.concatenate([obs, history["lead_leg"][:, None].astype(np.float32)], axis=1)
         action = frozen.mean_and_std(torch.from_numpy(obs))[0].numpy()
         targets = targets_from_actions(action, env_config.action_scale)
         # the training env's low-pass, starting from the targets the scene holds

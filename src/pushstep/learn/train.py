@@ -32,7 +32,7 @@ from pushstep.learn.envs import DISC_FRAMES, OBS_FRAMES, PushRecoveryEnv
 from pushstep.learn.features import TURN_FEATURES, reference_windows, sway_clips
 from pushstep.learn.mirror import observation_mirror
 from pushstep.learn.nets import Actor, MultiCritic
-from pushstep.learn.observations import HEADING_FEATURES
+from pushstep.learn.observations import HEADING_FEATURES, LEAD_LEG_FEATURES
 from pushstep.learn.ppo import PPOBatch, PPOUpdater, adam, load_adam_state
 from pushstep.learn.smoothness import interior_steps, quiet_steps
 from pushstep.learn.normalizer import batch_moments
@@ -118,7 +118,8 @@ class Trainer:
         self.disc = Discriminator(self.real.shape[-1], DISC_FRAMES, cfg.disc)
         self.disc_opt = adam(self.disc.parameters(), cfg.disc_lr)
         self.ppo = PPOUpdater(self.actor, self.critic, column_weights(cfg), cfg.ppo,
-                              obs_mirror=observation_mirror(OBS_FRAMES, cfg.env.observe_heading))
+                              obs_mirror=observation_mirror(OBS_FRAMES, cfg.env.observe_heading,
+                                                                 cfg.env.observe_lead_leg))
         self._future: Future | None = None
         """The background collection's pending batch (``.result()``), if one runs."""
         self.pending: Rollout | None = None
@@ -212,23 +213,28 @@ class Trainer:
                 and payload.get("config_toml") == checkpoint.get("config_toml"))
 
     def _widened(self, state: dict[str, Any], source: str) -> dict[str, Any]:
-        """``state`` with its actor and critic grown by the heading features, where the source run did not
-        observe the heading and this one does, and its discriminator grown by the turn features, where the
-        source's windows lack them and this run's have them (:mod:`pushstep.learn.widen`)."""
+        """``state`` with its actor and critic grown by the features this run appends to the observation and the
+        source run did not (the heading features, the preferred leg), and its discriminator grown by the turn
+        features, where the source's windows lack them and this run's have them (:mod:`pushstep.learn.widen`)."""
         state = self._disc_widened(self._quality_split(state, source), source)
-        source_observes = saved_config(state["config"]).env.observe_heading
-        if source_observes or not self.config.env.observe_heading:
-            return state
+        src, env = saved_config(state["config"]).env, self.config.env
+        added = [(name, size) for name, size, old, new in
+                 (("heading", HEADING_FEATURES, src.observe_heading, env.observe_heading),
+                  ("preferred leg", LEAD_LEG_FEATURES, src.observe_lead_leg, env.observe_lead_leg)) if new and not old]
+        dropped = ((src.observe_heading and not env.observe_heading)
+                   or (src.observe_lead_leg and not env.observe_lead_leg))
+        in_between = src.observe_lead_leg and env.observe_heading and not src.observe_heading
         new_dim = self.obs_dim
-        if state["obs_dim"] + HEADING_FEATURES != new_dim:
-            return state  # some other difference: reported by the size check
+        if not added or dropped or in_between or state["obs_dim"] + sum(size for _, size in added) != new_dim:
+            return state  # nothing to add, or a difference the size check reports
         out = dict(state, obs_dim=new_dim)
         for net, opt in (("actor", "actor_opt"), ("critic", "critic_opt")):
             shape = tuple(state[net][FIRST_LAYER].shape)
             out[net] = widen_network_state(state[net], new_dim)
             out[opt] = widen_adam_state(state[opt], shape, new_dim)
-        print(f"note: {source} did not observe the heading; its actor and critic get {HEADING_FEATURES} zero-weight "
-              f"inputs for it", flush=True)
+        for name, size in added:
+            print(f"note: {source} did not observe the {name}; its actor and critic get {size} zero-weight "
+                  f"inputs for it", flush=True)
         return out
 
     def _quality_split(self, state: dict[str, Any], source: str) -> dict[str, Any]:

@@ -21,17 +21,19 @@ from pushstep.learn.rewards import WEIGHTS, RewardConfig
 RESUME_MAY_CHANGE = ("total_samples", "checkpoint_minutes", "probe_every_iters", "torch_threads", "disc_lr",
                      "overlap_update", "actor.bf16_input_layer", "critic.bf16_input_layer", "actor.bf16_hidden_layers",
                      "critic.bf16_hidden_layers", "env.heading_limit_deg", "env.heading_offset_probability",
-                     "env.heading_offset_deg", "env.reference_turn_share", "env.angle_focus_share",
-                     "env.angle_focus_memory", "env.angle_focus_floor", "env.angle_focus_from_N",
+                     "env.heading_offset_deg", "env.reference_turn_share", "env.wall_probability",
+                     "env.angle_focus_share", "env.angle_focus_memory", "env.angle_focus_floor",
+                     "env.angle_focus_from_N",
                      "env.rewards.heading_progress_weight", "env.rewards.foot_slide_scale_m",
                      "env.rewards.quality_shares", "actor.min_std",
                      "ppo.smoothness_weight", "ppo.smoothness_samples", "ppo.smoothness_still_speed")
 """Config keys a resumed run may change (the budget, bookkeeping, the arithmetic precision of the hidden
 layers, the discriminator's learning rate, which is the knob for a discriminator that wins too fast, and the
-heading limit, start-heading offsets, the turning clips' share of reference starts, the heading shaping, the
-focus of push directions, the foot-sliding scale and the quality terms' shares, which a fine-tuning run adds or
-tightens in steps, the floor of the exploration std and the action-smoothness regulariser); any other change is
-refused. A dotted key names a field of a section."""
+heading limit, start-heading offsets, the turning clips' share of reference starts, the share of neutral starts
+with the wall (it acts on new episodes only), the heading shaping, the focus of push directions, the
+foot-sliding scale and the quality terms' shares, which a fine-tuning run adds or tightens in steps, the
+floor of the exploration std and the action-smoothness regulariser); any other change is refused.
+A dotted key names a field of a section."""
 
 
 @dataclass(frozen=True)
