@@ -281,6 +281,15 @@ def test_curriculum_needs_enough_episodes_and_moves_both_ways():
     env.close()
 
 
+@pytest.mark.parametrize("start_N,low_N", [(40.0, 0.0), (250.0, 70.0)])
+def test_pushes_reach_the_low_force_once_the_curriculum_ends_even_if_it_started_there(start_N, low_N):
+    env = small_env(curriculum_start_N=start_N, curriculum_final_N=250.0, no_push_probability=0.0)
+    env.force_max = 250.0 if start_N == 250.0 else 40.0
+    force = env._sample_pushes(4000)["force"]
+    env.close()
+    assert force.min() >= low_N and force.min() < low_N + 2.0 and force.max() <= env.force_max
+
+
 def test_heading_limit_ends_a_turned_episode_as_a_fall_but_info_keeps_the_physical_fall():
     env = PushRecoveryEnv(EnvConfig(n_envs=4, n_scenes=2, no_push_probability=1.0, joint_noise_rad=0.0,
                                     heading_limit_deg=20.0), seed=3)

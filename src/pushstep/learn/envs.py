@@ -102,7 +102,9 @@ class EnvConfig:
     """Largest start-heading offset (degrees) of ``heading_offset_probability``."""
     curriculum_start_N: float = 40.0
     """Initial maximum push force. While the curriculum runs, forces are uniform in [lo, F_max] with lo
-    rising from 0 to push_force_N[0] with the curriculum's progress (DESIGN 6b: including 0 N is essential)."""
+    rising from 0 to push_force_N[0] with the curriculum's progress (DESIGN 6b: including 0 N is essential).
+    Equal to ``curriculum_final_N`` (a run started from one that got there), the curriculum has ended: lo is
+    push_force_N[0] from the start."""
     curriculum_final_N: float = 250.0
     """Last maximum force of the curriculum (beyond push_force_N[1], to generalise up to 240 N)."""
     curriculum_step_N: float = 10.0
@@ -335,8 +337,8 @@ class PushRecoveryEnv:
     # ----- episodes ----------------------------------------------------------------------------
     def _sample_pushes(self, count: int) -> dict[str, np.ndarray]:
         cfg, rng = self.config, self.rng
-        span = max(cfg.curriculum_final_N - cfg.curriculum_start_N, 1e-9)
-        progress = np.clip((self.force_max - cfg.curriculum_start_N) / span, 0.0, 1.0)
+        span = cfg.curriculum_final_N - cfg.curriculum_start_N
+        progress = 1.0 if span <= 0 else np.clip((self.force_max - cfg.curriculum_start_N) / span, 0.0, 1.0)
         lo = progress * cfg.push_force_N[0]
         force = rng.uniform(lo, max(self.force_max, lo), count) * (rng.random(count) >= cfg.no_push_probability)
         share = cfg.angle_focus_share if self.force_max >= cfg.angle_focus_from_N else 0.0
