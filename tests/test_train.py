@@ -117,26 +117,19 @@ def test_init_from_continues_counters_and_records_lineage(tmp_path, capsys):
         train_pretrain(wider, tmp_path / "c", progress=False, init_from=tmp_path / "a" / "checkpoint.pt")
 
 
-def test_init_from_a_run_blind_to_the_heading_widens_its_networks(tmp_path, capsys):
-    blind = replace(smoke(8 * 32), env=replace(smoke().env, observe_heading=False))
-    a = train_pretrain(blind, tmp_path / "a", progress=False)
-    seeing = replace(blind, total_samples=a["samples"] + 8 * 32, env=replace(blind.env, observe_heading=True))
-    train_pretrain(seeing, tmp_path / "b", progress=False, init_from=tmp_path / "a" / "checkpoint.pt")
-    assert "zero-weight inputs" in capsys.readouterr().out
+@pytest.mark.parametrize("source,target,added,name", [
+    ({"observe_heading": False}, {"observe_heading": True}, 2, "heading"),
+    ({}, {"observe_lead_leg": True}, 1, "preferred leg")])
+def test_init_from_a_run_without_an_observed_feature_widens_its_networks(tmp_path, capsys, source, target, added, name):
+    first = replace(smoke(8 * 32), env=replace(smoke().env, **source))
+    a = train_pretrain(first, tmp_path / "a", progress=False)
+    second = replace(first, total_samples=a["samples"] + 8 * 32, env=replace(first.env, **target))
+    train_pretrain(second, tmp_path / "b", progress=False, init_from=tmp_path / "a" / "checkpoint.pt")
+    assert f"did not observe the {name}; its actor and critic get {added} zero-weight inputs" in capsys.readouterr().out
     old = torch.load(tmp_path / "a" / "policy.pt", weights_only=False)
     new = torch.load(tmp_path / "b" / "policy.pt", weights_only=False)
-    assert new["obs_dim"] == old["obs_dim"] + 2 and new["env_config"]["observe_heading"]
-
-
-def test_init_from_a_run_without_the_preferred_leg_widens_its_networks(tmp_path, capsys):
-    plain = smoke(8 * 32)
-    a = train_pretrain(plain, tmp_path / "a", progress=False)
-    footed = replace(plain, total_samples=a["samples"] + 8 * 32, env=replace(plain.env, observe_lead_leg=True))
-    train_pretrain(footed, tmp_path / "b", progress=False, init_from=tmp_path / "a" / "checkpoint.pt")
-    assert "did not observe the preferred leg" in capsys.readouterr().out
-    old = torch.load(tmp_path / "a" / "policy.pt", weights_only=False)
-    new = torch.load(tmp_path / "b" / "policy.pt", weights_only=False)
-    assert new["obs_dim"] == old["obs_dim"] + 1 and new["env_config"]["observe_lead_leg"]
+    assert new["obs_dim"] == old["obs_dim"] + added
+    assert all(new["env_config"][key] for key in target)
 
 
 def test_init_from_a_run_without_turn_features_widens_its_discriminator(tmp_path, capsys):
