@@ -309,9 +309,9 @@ class PushRecoveryEnv:
         rows = slice(None) if ids is None else ids
         obs = observation(self.hist_pos[rows, -OBS_FRAMES:], self.hist_rot[rows, -OBS_FRAMES:],
                           self.hist_lin[rows, -OBS_FRAMES:], self.hist_ang[rows, -OBS_FRAMES:])
-        return self._with_heading(obs, rows)
+        return self._with_appended_features(obs, rows)
 
-    def _with_heading(self, obs: np.ndarray, rows) -> np.ndarray:
+    def _with_appended_features(self, obs: np.ndarray, rows) -> np.ndarray:
         """``obs`` of agents ``rows`` with the heading features and the preferred leg appended where the config
         observes them."""
         extra = []
@@ -332,7 +332,7 @@ class PushRecoveryEnv:
         """:meth:`observe` and :meth:`disc_windows` of every agent, computed together."""
         obs, windows = observation_and_windows(self.hist_pos, self.hist_rot, self.hist_lin, self.hist_ang, OBS_FRAMES,
                                                self._disc_heading_ref())
-        return self._with_heading(obs, slice(None)), windows
+        return self._with_appended_features(obs, slice(None)), windows
 
     # ----- episodes ----------------------------------------------------------------------------
     def _sample_pushes(self, count: int) -> dict[str, np.ndarray]:
