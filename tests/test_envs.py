@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -193,6 +195,39 @@ def test_the_preferred_leg_is_observed_drawn_per_episode_and_kept_by_a_checkpoin
     finally:
         env.close()
         plain.close()
+
+
+def test_discriminator_windows_carry_the_preferred_leg_and_need_it_observed():
+    with pytest.raises(ValueError, match="disc_lead_leg needs observe_lead_leg"):
+        EnvConfig(disc_lead_leg=True)
+    cfg = EnvConfig(n_envs=8, n_scenes=1, episode_s=0.5, no_push_probability=1.0, observe_lead_leg=True,
+                    disc_lead_leg=True)
+    env, plain = PushRecoveryEnv(cfg, seed=5), PushRecoveryEnv(replace(cfg, disc_lead_leg=False), seed=5)
+    try:
+        env.reset(), plain.reset()
+        for _ in range(2):
+            _, _, _, _, info = env.step(np.zeros((env.n, env.act_dim)))
+            _, _, _, _, plain_info = plain.step(np.zeros((plain.n, plain.act_dim)))
+        windows = info["disc_windows"]
+        assert windows.shape == (*plain_info["disc_windows"].shape[:2], plain_info["disc_windows"].shape[2] + 1)
+        np.testing.assert_array_equal(windows[..., -1], np.repeat(env.lead_leg[:, None], 5, axis=1))
+        np.testing.assert_allclose(windows[..., :-1], plain_info["disc_windows"], atol=1e-6)
+        np.testing.assert_array_equal(env.disc_windows(), windows)
+    finally:
+        env.close()
+        plain.close()
+
+
+def test_reference_windows_label_each_clip_by_its_leg_and_give_either_leg_for_0():
+    clip = sway_clips(count=1, seconds=0.5)[0]
+    plain = reference_windows([clip, clip], [30.0, 30.0], 30.0)
+    labelled = reference_windows([clip, clip], [30.0, 30.0], 30.0, lead_legs=[-1.0, 0.0])
+    per_clip = len(plain) // 2
+    assert labelled.shape == (3 * per_clip, 5, plain.shape[2] + 1)
+    np.testing.assert_array_equal(labelled[:, 0, -1], [-1.0] * per_clip + [1.0] * per_clip + [-1.0] * per_clip)
+    np.testing.assert_allclose(labelled[per_clip:2 * per_clip, :, :-1], plain[per_clip:])
+    with pytest.raises(ValueError, match="lead_legs"):
+        reference_windows([clip], [30.0], 30.0, lead_legs=[0.5])
 
 
 def test_turn_features_see_a_whole_body_turn_that_the_link_features_cannot():

@@ -81,3 +81,18 @@ def test_turning_clips_get_the_asked_share_of_reference_starts():
             env.close()
     with pytest.raises(ValueError, match="turning flag"):
         reference_states([q], [30.0], [False], turning=[])
+
+
+def test_only_clips_whose_push_leaves_the_leg_free_are_labelled_by_their_first_step():
+    from types import SimpleNamespace
+
+    from pushstep.learn.reference_states import clip_lead_legs
+
+    def clip(angle, foot):
+        steps = [{"foot": foot}] if foot else []
+        return SimpleNamespace(meta=SimpleNamespace(push_angle_deg=angle, extra={"steps": steps}))
+
+    clips = [clip(0.0, "left"), clip(360.0, "right"), clip(0.0, None), clip(90.0, "left"), clip(90.0, "left"),
+             clip(None, "right")]
+    # straight behind both feet step first (0 and 360 deg are one direction); sideways the push picks the left
+    assert clip_lead_legs(clips) == [1.0, -1.0, 0.0, 0.0, 0.0, 0.0]

@@ -145,6 +145,21 @@ def test_init_from_a_run_without_turn_features_widens_its_discriminator(tmp_path
     assert torch.all(norm[:, -2:] < 0.5)  # the sway clips hardly turn: not the identity's unit variance
 
 
+def test_init_from_a_run_without_the_disc_leg_widens_its_discriminator(tmp_path, capsys):
+    legged = replace(smoke(8 * 32), env=replace(smoke().env, observe_lead_leg=True))
+    a = train_pretrain(legged, tmp_path / "a", progress=False)
+    judged = replace(legged, total_samples=a["samples"] + 8 * 32, env=replace(legged.env, disc_lead_leg=True))
+    train_pretrain(judged, tmp_path / "b", progress=False, init_from=tmp_path / "a" / "checkpoint.pt")
+    assert "had no preferred leg" in capsys.readouterr().out
+    old = torch.load(tmp_path / "a" / "checkpoint.pt", weights_only=False)["disc"]
+    new = torch.load(tmp_path / "b" / "checkpoint.pt", weights_only=False)["disc"]
+    assert new["hidden.0.weight"].shape == (old["hidden.0.weight"].shape[0], old["hidden.0.weight"].shape[1] + 5)
+    # the synthetic sway clips give either leg, and so do the agents: a +-1 feature with mean near 0
+    mean, var = (new[f"input_norm.{k}"].reshape(5, -1)[:, -1] for k in ("mean", "var"))
+    assert torch.all(mean.abs() < 0.3)
+    torch.testing.assert_close(var, 1.0 - mean.square(), rtol=0.0, atol=1e-6)
+
+
 def test_split_quality_columns_weigh_up_to_eq1():
     from pushstep.learn.rewards import total_reward
     from pushstep.learn.train import column_weights, reward_columns

@@ -20,7 +20,7 @@ import numpy as np
 from pushstep.body.skeleton import SITE_NAMES, load_humanoid_model, skeleton
 from pushstep.learn import rewards as R
 from pushstep.learn.angle_focus import sample_angles, sector_of, update_fall_rates
-from pushstep.learn.features import observation_and_windows, pose_windows
+from pushstep.learn.features import observation_and_windows, pose_windows, with_lead_leg
 from pushstep.learn.observations import (HEADING_FEATURES, LEAD_LEG_FEATURES, LINK_FEATURES, heading_features,
                                          observation, yaw_of)
 from pushstep.learn.reference_states import ReferenceStates
@@ -141,6 +141,13 @@ class EnvConfig:
     heading reference (first frame, or a turning clip's target). The link features are heading-invariant,
     so without this the imitation term (weight 0.6) cannot tell an agent that a push left turned from one
     that kept its heading: only r_heading (0.2 / 3) can."""
+    disc_lead_leg: bool = False
+    """Give every frame of the discriminator windows the episode's preferred leg (+1 left, -1 right; needs
+    ``observe_lead_leg``); the reference windows carry the leg their clip steps with first where the push leaves
+    that a free choice (:func:`~pushstep.learn.reference_states.clip_lead_legs`), and both values elsewhere.
+    Why: the preferred leg alone stayed unused (session 28: its input weights grew to a norm of 0.05 in 13M
+    samples, the mean action still chose no leg straight in front); as a condition of the imitation reward,
+    stepping with the other leg first is rewarded less, so the choice carries a reward PPO can follow."""
     heading_limit_deg: float = 0.0
     """End the episode, as a fall does (terminated, not bootstrapped), once the heading has turned more than
     this from the start heading beyond the turn the episode started with (a ``heading_offset_deg`` start or a
@@ -184,6 +191,8 @@ class EnvConfig:
             raise ValueError("heading_offset_probability must be in [0, 1]")
         if not 0.0 <= self.heading_offset_deg < 180.0:
             raise ValueError(f"heading_offset_deg must be in [0, 180), got {self.heading_offset_deg!r}")
+        if self.disc_lead_leg and not self.observe_lead_leg:
+            raise ValueError("disc_lead_leg needs observe_lead_leg (the policy must see the leg it is judged by)")
         if not 0.0 <= self.heading_limit_deg < 180.0:
             raise ValueError(f"heading_limit_deg must be in [0, 180) (0 = off), got {self.heading_limit_deg!r}")
 
@@ -326,13 +335,16 @@ class PushRecoveryEnv:
 
     def disc_windows(self) -> np.ndarray:
         """(N, 5, F) discriminator windows of the latest frames."""
-        return pose_windows(self.hist_pos, self.hist_rot, self._disc_heading_ref())
+        return self._with_disc_lead_leg(pose_windows(self.hist_pos, self.hist_rot, self._disc_heading_ref()))
+
+    def _with_disc_lead_leg(self, windows: np.ndarray) -> np.ndarray:
+        return with_lead_leg(windows, self.lead_leg) if self.config.disc_lead_leg else windows
 
     def _observe_all(self) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`observe` and :meth:`disc_windows` of every agent, computed together."""
         obs, windows = observation_and_windows(self.hist_pos, self.hist_rot, self.hist_lin, self.hist_ang, OBS_FRAMES,
                                                self._disc_heading_ref())
-        return self._with_appended_features(obs, slice(None)), windows
+        return self._with_appended_features(obs, slice(None)), self._with_disc_lead_leg(windows)
 
     # ----- episodes ----------------------------------------------------------------------------
     def _sample_pushes(self, count: int) -> dict[str, np.ndarray]:

@@ -42,6 +42,13 @@ def _windows(rel: np.ndarray, six: np.ndarray, rot: np.ndarray, heading_ref: np.
     return windows.astype(np.float32)
 
 
+def with_lead_leg(windows: np.ndarray, lead_leg: np.ndarray) -> np.ndarray:
+    """``windows`` (N, W, F) with each one's preferred leg ``lead_leg`` (N,) appended to every frame
+    (N, W, F + 1), float32."""
+    legs = np.broadcast_to(np.asarray(lead_leg, np.float32).reshape(-1, 1, 1), (*windows.shape[:2], 1))
+    return np.concatenate([windows.astype(np.float32, copy=False), legs], axis=-1)
+
+
 def observation_and_windows(pos: np.ndarray, rot: np.ndarray, lin_vel: np.ndarray, ang_vel: np.ndarray,
                             obs_frames: int, heading_ref: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`pushstep.learn.observations.observation` of the last ``obs_frames`` frames and
@@ -84,11 +91,16 @@ def resample(qpos: np.ndarray, fps: float, target_fps: float) -> np.ndarray:
 
 
 def reference_windows(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], control_hz: float,
-                      window: int = 5, heading_refs: Sequence[float] | None = None) -> np.ndarray:
+                      window: int = 5, heading_refs: Sequence[float] | None = None,
+                      lead_legs: Sequence[float] | None = None) -> np.ndarray:
     """All windows (M, W, F) of every clip sampled at the control rate; with ``heading_refs`` (one yaw per
-    clip, rad) they carry the turn features of :func:`pose_windows` relative to it."""
+    clip, rad) they carry the turn features of :func:`pose_windows` relative to it. With ``lead_legs`` (one per
+    clip: +1 left, -1 right, 0 either) every frame also gets its clip's preferred leg (:func:`with_lead_leg`);
+    a clip marked 0 gives its windows twice, once per leg, so for it the leg says nothing."""
     if heading_refs is not None and len(heading_refs) != len(qpos_clips):
         raise ValueError("reference windows: need one reference heading per clip")
+    if lead_legs is not None and (len(lead_legs) != len(qpos_clips) or any(leg not in (-1, 0, 1) for leg in lead_legs)):
+        raise ValueError("reference windows: lead_legs needs one of +1, -1 or 0 per clip")
     model = load_humanoid_model()
     out = []
     for k, (qpos, clip_fps) in enumerate(zip(qpos_clips, fps)):
@@ -98,7 +110,12 @@ def reference_windows(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], co
         starts = np.arange(len(pos) - window + 1)
         idx = starts[:, None] + np.arange(window)[None, :]
         ref = None if heading_refs is None else np.full(len(starts), float(heading_refs[k]))
-        out.append(pose_windows(pos[idx], rot[idx], ref))
+        clip_windows = pose_windows(pos[idx], rot[idx], ref)
+        if lead_legs is None:
+            out.append(clip_windows)
+            continue
+        for leg in ((1.0, -1.0) if lead_legs[k] == 0 else (float(lead_legs[k]),)):
+            out.append(with_lead_leg(clip_windows, np.full(len(clip_windows), leg)))
     if not out:
         raise ValueError(f"reference motions: no clip has {window} frames at {control_hz:g} Hz")
     return np.concatenate(out)

@@ -55,6 +55,29 @@ def clip_heading_reference(clip) -> float:
     return first if target is None else first + math.radians(float(target))
 
 
+def clip_lead_legs(clips: Sequence) -> list[float]:
+    """Per clip, the leg it steps with first where that was a free choice: +1 left, -1 right, else 0 (either).
+
+    A choice is free where the dataset's clips pushed from the same direction step first with the left foot in
+    some and the right in others (ours: straight in front and behind); pushed sideways, the push decides the
+    leg, so those clips, clips that take no step, and clips without push or step metadata (turns, BVH
+    imports) get 0. The first step is ``meta.extra["steps"][0]["foot"]`` (``left`` / ``right``)."""
+    def first_foot(clip) -> str | None:
+        steps = clip.meta.extra.get("steps") or []
+        return steps[0].get("foot") if steps and clip.meta.push_angle_deg is not None else None
+
+    feet_by_angle: dict[float, set[str]] = {}
+    for clip in clips:
+        if (foot := first_foot(clip)) is not None:
+            feet_by_angle.setdefault(round(float(clip.meta.push_angle_deg) % 360.0, 3), set()).add(foot)
+    legs = []
+    for clip in clips:
+        foot = first_foot(clip)
+        free = foot is not None and len(feet_by_angle[round(float(clip.meta.push_angle_deg) % 360.0, 3)]) > 1
+        legs.append({"left": 1.0, "right": -1.0}.get(foot, 0.0) if free else 0.0)
+    return legs
+
+
 def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], walls: Sequence[bool],
                      pushed_s: Sequence[tuple[float, float] | None] | None = None,
                      target_headings: Sequence[float | None] | None = None,

@@ -36,8 +36,8 @@ from pushstep.learn.observations import HEADING_FEATURES, LEAD_LEG_FEATURES
 from pushstep.learn.ppo import PPOBatch, PPOUpdater, adam, load_adam_state
 from pushstep.learn.smoothness import interior_steps, quiet_steps
 from pushstep.learn.normalizer import batch_moments
-from pushstep.learn.reference_states import (ReferenceStates, clip_heading_reference, clip_states, reference_states,
-                                             yaw_of_quat)
+from pushstep.learn.reference_states import (ReferenceStates, clip_heading_reference, clip_lead_legs, clip_states,
+                                             reference_states, yaw_of_quat)
 from pushstep.learn.rewards import QUALITY_TERMS
 from pushstep.learn.train_config import (RESUME_MAY_CHANGE, TrainConfig, config_to_toml, load_config,
                                         saved_config, slow_bf16_note, with_resumable_keys)
@@ -85,12 +85,14 @@ def load_reference(config: TrainConfig) -> tuple[np.ndarray, ReferenceStates, st
 
         clips = [load_clip(p) for p in paths]
         refs = [clip_heading_reference(c) for c in clips] if config.env.disc_heading else None
-        windows = reference_windows([c.qpos for c in clips], [c.fps for c in clips], hz, DISC_FRAMES, refs)
+        legs = clip_lead_legs(clips) if config.env.disc_lead_leg else None
+        windows = reference_windows([c.qpos for c in clips], [c.fps for c in clips], hz, DISC_FRAMES, refs, legs)
         return windows, clip_states(clips), f"{len(clips)} clips from {folder}"
     qpos = sway_clips()
     fps = [30.0] * len(qpos)
     refs = [yaw_of_quat(q[0, 3:7]) for q in qpos] if config.env.disc_heading else None
-    return reference_windows(qpos, fps, hz, DISC_FRAMES, refs), reference_states(qpos, fps, [False] * len(qpos)), \
+    legs = [0.0] * len(qpos) if config.env.disc_lead_leg else None
+    return reference_windows(qpos, fps, hz, DISC_FRAMES, refs, legs), reference_states(qpos, fps, [False] * len(qpos)), \
         f"synthetic sway ({len(qpos)} clips; no *.npz in {folder})"
 
 
@@ -249,21 +251,29 @@ class Trainer:
         return dict(state, critic=critic, critic_opt=critic_opt)
 
     def _disc_widened(self, state: dict[str, Any], source: str) -> dict[str, Any]:
-        if saved_config(state["config"]).env.disc_heading or not self.config.env.disc_heading:
-            return state
+        """``state`` with its discriminator's frames grown by the features this run's windows append and the
+        source's lacked: the turn features (``disc_heading``) and then the preferred leg (``disc_lead_leg``)."""
+        src, env = saved_config(state["config"]).env, self.config.env
+        flags = (("turn features", TURN_FEATURES, src.disc_heading, env.disc_heading),
+                 ("preferred leg", LEAD_LEG_FEATURES, src.disc_lead_leg, env.disc_lead_leg))
+        added = [(name, size) for name, size, old, new in flags if new and not old]
+        dropped = any(old and not new for _, _, old, new in flags)
+        in_between = src.disc_lead_leg and env.disc_heading and not src.disc_heading
         shape = tuple(state["disc"][FIRST_LAYER].shape)
         new_frame = self.real.shape[-1]
-        if shape[1] + DISC_FRAMES * TURN_FEATURES != DISC_FRAMES * new_frame:
-            return state  # some other difference: reported by the shape check
-        print(f"note: {source}'s discriminator windows had no turn features; it gets {TURN_FEATURES} zero-weight "
-              f"inputs per frame for them, normalised by the reference windows' statistics", flush=True)
+        width = sum(size for _, size in added)
+        if not added or dropped or in_between or shape[1] + DISC_FRAMES * width != DISC_FRAMES * new_frame:
+            return state  # nothing to add, or a difference the shape check reports
+        for name, size in added:
+            print(f"note: {source}'s discriminator windows had no {name}; it gets {size} zero-weight input(s) per "
+                  f"frame for it, normalised by the reference windows' statistics", flush=True)
         disc = widen_window_state(state["disc"], DISC_FRAMES, new_frame)
         # The normaliser's count is that of the whole run, so the new features' statistics would stay at the
         # identity for good: start them at the reference windows' (a turn of 30 deg is then ~3 std off).
-        turn = torch.from_numpy(self.real[..., -TURN_FEATURES:]).to(torch.float64)  # (M, W, 2)
-        for key, stat in (("mean", turn.mean(dim=0)), ("var", turn.var(dim=0, correction=0))):
+        appended = torch.from_numpy(self.real[..., new_frame - width:]).to(torch.float64)  # (M, W, width)
+        for key, stat in (("mean", appended.mean(dim=0)), ("var", appended.var(dim=0, correction=0))):
             per_frame = disc[f"input_norm.{key}"].clone().reshape(DISC_FRAMES, new_frame)
-            per_frame[:, -TURN_FEATURES:] = stat
+            per_frame[:, new_frame - width:] = stat
             disc[f"input_norm.{key}"] = per_frame.reshape(-1)
         return dict(state, disc=disc, disc_opt=widen_window_adam_state(state["disc_opt"], shape, DISC_FRAMES, new_frame))
 
