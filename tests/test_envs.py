@@ -380,3 +380,28 @@ def test_heading_offset_starts_agents_turned_away_from_their_start_heading_in_tr
         env.close()
     with pytest.raises(ValueError, match="heading_offset_probability"):
         EnvConfig(heading_offset_probability=1.5)
+
+
+def test_the_first_step_waits_for_the_onset_and_only_pushes_on_the_sagittal_line_await_it():
+    from pushstep.learn.envs import LEAD_STEP_AWAITING, LEAD_STEP_BEFORE_ONSET, LEAD_STEP_DONE
+
+    with pytest.raises(ValueError, match="lead_step_reward"):
+        EnvConfig(lead_step_reward=1.0)
+    cfg = EnvConfig(n_envs=4, n_scenes=1, episode_s=2.0, observe_lead_leg=True, lead_step_reward=3.0,
+                    heading_offset_probability=0.0, reference_start_probability=0.0)
+    env = PushRecoveryEnv(cfg, seed=2, auto_reset=False)
+    try:
+        env.reset({"angle": np.array([0.0, 180.0, 90.0, 10.0]), "force": np.array([80.0, 80.0, 80.0, 0.0]),
+                   "duration": np.ones(4), "onset": np.full(4, 0.2), "wall": np.zeros(4, bool)}, noise=False)
+        np.testing.assert_array_equal(env.lead_step_phase, [LEAD_STEP_BEFORE_ONSET] * 3 + [LEAD_STEP_DONE])
+        for _ in range(int(0.3 * cfg.control_hz)):
+            _, _, _, _, info = env.step(np.zeros((env.n, env.act_dim)))
+        # the neutral stance keeps both feet down at 80 N for 0.1 s: the sagittal pushes still await a step
+        assert info["foot_contact"][:3].all()
+        np.testing.assert_array_equal(env.lead_step_phase, [LEAD_STEP_AWAITING] * 2 + [LEAD_STEP_DONE] * 2)
+        saved = env.get_state()
+        env.lead_step_phase[:] = LEAD_STEP_DONE
+        env.set_state(saved)
+        assert env.lead_step_phase[0] == LEAD_STEP_AWAITING
+    finally:
+        env.close()

@@ -144,3 +144,15 @@ def test_heading_shaping_is_potential_based_and_pays_a_turn_back_when_it_happens
     # without the previous heading, or with k = 0, r_quality is the plain one
     np.testing.assert_allclose(R.r_quality(zeros, path[1:], np.zeros_like(zeros), zeros, cfg),
                                R.r_quality(zeros, path[1:], np.zeros_like(zeros), zeros, plain))
+
+
+def test_first_step_events_reward_the_preferred_foot_alone_once_per_awaiting_agent():
+    from pushstep.learn.rewards import first_step_events
+
+    before = np.ones((6, 2), bool)
+    after = np.array([[False, True], [True, False], [False, False], [True, True], [False, True], [True, False]])
+    lead = np.array([1.0, 1.0, -1.0, 1.0, -1.0, -1.0])  # +1 left foot (column 0), -1 right foot (column 1)
+    awaiting = np.array([True, True, True, True, True, False])
+    np.testing.assert_array_equal(first_step_events(before, after, lead, awaiting), [1, -1, -1, 0, -1, 0])
+    # a foot already in the air does not lift again
+    np.testing.assert_array_equal(first_step_events(after, after, lead, np.ones(6, bool)), np.zeros(6))

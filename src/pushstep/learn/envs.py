@@ -36,6 +36,8 @@ from pushstep.world.sim import Simulation
 REWARD_NAMES = ("balance", "quality")
 OBS_FRAMES = 4
 DISC_FRAMES = 5
+LEAD_STEP_BEFORE_ONSET, LEAD_STEP_AWAITING, LEAD_STEP_DONE = 0, 1, 2
+"""Phases of an episode's first step (``EnvConfig.lead_step_reward``)."""
 HIDDEN_GROUP = 3
 """Geom group of switched-off walls (not drawn: renderers show groups 0-2 by default)."""
 SOLE_SITES = tuple(n for n in SITE_NAMES if "_sole_" in n)
@@ -148,6 +150,18 @@ class EnvConfig:
     Why: the preferred leg alone stayed unused (session 28: its input weights grew to a norm of 0.05 in 13M
     samples, the mean action still chose no leg straight in front); as a condition of the imitation reward,
     stepping with the other leg first is rewarded less, so the choice carries a reward PPO can follow."""
+    lead_step_reward: float = 0.0
+    """Added to r_foot (so r_quality gains it times r_foot's ``quality_shares`` entry) on the control step an agent
+    pushed within ``lead_step_sector_deg`` of straight in front or behind (relative to its facing at the push's
+    onset) first lifts a foot after the onset: +this when it lifts only its preferred leg's foot, -this when it
+    lifts the other or both (:func:`~pushstep.learn.rewards.first_step_events`; needs ``observe_lead_leg``). Why:
+    pushed straight on, a mirror-symmetric policy's mean action steps with neither leg (session 29: straight
+    behind it lifts both feet at once in 6 of 12 trials, straight in front it stands 0.9 s before it shuffles);
+    in training the exploration noise picks a leg, so nothing rewards the mean for choosing one, and the
+    observed leg alone stayed unused. 0 = off."""
+    lead_step_sector_deg: float = 15.0
+    """Half-width of the sectors around straight in front and straight behind where ``lead_step_reward``
+    applies; pushed further off the sagittal line, the push itself decides which leg steps."""
     heading_limit_deg: float = 0.0
     """End the episode, as a fall does (terminated, not bootstrapped), once the heading has turned more than
     this from the start heading beyond the turn the episode started with (a ``heading_offset_deg`` start or a
@@ -193,6 +207,10 @@ class EnvConfig:
             raise ValueError(f"heading_offset_deg must be in [0, 180), got {self.heading_offset_deg!r}")
         if self.disc_lead_leg and not self.observe_lead_leg:
             raise ValueError("disc_lead_leg needs observe_lead_leg (the policy must see the leg it is judged by)")
+        if self.lead_step_reward < 0 or (self.lead_step_reward > 0 and not self.observe_lead_leg):
+            raise ValueError("lead_step_reward must be >= 0 and, when > 0, needs observe_lead_leg")
+        if not 0.0 <= self.lead_step_sector_deg <= 90.0:
+            raise ValueError(f"lead_step_sector_deg must be in [0, 90], got {self.lead_step_sector_deg!r}")
         if not 0.0 <= self.heading_limit_deg < 180.0:
             raise ValueError(f"heading_limit_deg must be in [0, 180) (0 = off), got {self.heading_limit_deg!r}")
 
@@ -261,6 +279,9 @@ class PushRecoveryEnv:
         self.wall_on = np.zeros(self.n, dtype=bool)
         self.lead_leg = np.ones(self.n)
         """(N,) preferred stepping leg of each agent's episode, +1 left, -1 right (``observe_lead_leg``)."""
+        self.lead_step_phase = np.full(self.n, LEAD_STEP_DONE, dtype=np.int8)
+        """(N,) where each agent stands in its episode's first step (``lead_step_reward``): before the push's
+        onset, awaiting the first lift-off of a push on the sagittal line, or done."""
         self.push_force = np.zeros(self.n)
         self.prev_targets = np.tile(sk.neutral_qpos[7:], (self.n, 1))
         """(N, J) PD targets of the last control step (the low-pass state of ``action_smoothing``)."""
@@ -431,6 +452,8 @@ class PushRecoveryEnv:
         self.push_force[ids] = p["force"]
         if cfg.observe_lead_leg:
             self.lead_leg[ids] = p["lead_leg"] if "lead_leg" in p else self.rng.choice([-1.0, 1.0], len(ids))
+        self.lead_step_phase[ids] = np.where((np.asarray(p["force"]) > 0) & ~from_ref, LEAD_STEP_BEFORE_ONSET,
+                                             LEAD_STEP_DONE)
 
     def push_status(self) -> dict[str, np.ndarray]:
         """Per agent: ``angle_deg`` of its episode's push (from the layout heading, 0 here), ``force_N``, and
@@ -546,6 +569,8 @@ class PushRecoveryEnv:
         internal = R.internal_kinetic_energy(s["kinetic_energy"], self.mass, s["com_vel"])
         # self.state is the state this step started from (for agents reset last step: their fresh start)
         terms = R.quality_terms(sliding, s["heading"], self.heading0, internal, rc, self.state["heading"])
+        if self.config.lead_step_reward > 0:
+            terms[:, 0] += self.config.lead_step_reward * self._first_step_events(s)
         quality = R.quality_of_terms(terms, rc)
         fallen = (s["head_height"] < FALL_HEAD_HEIGHT_M) | s["nonfoot_ground"]
         heading_dev = np.abs(wrap_angle(s["heading"] - self.heading0))
@@ -554,6 +579,19 @@ class PushRecoveryEnv:
                     "fallen": fallen, "balance": balance, "quality": quality, "quality_terms": terms,
                     "foot_contact": s["foot_contact"]}
         return np.stack([balance, quality], axis=1).astype(np.float32), measures
+
+    def _first_step_events(self, s: dict[str, np.ndarray]) -> np.ndarray:
+        """:func:`~pushstep.learn.rewards.first_step_events` of this step, advancing ``lead_step_phase``."""
+        status = self.push_status()
+        onset = (self.lead_step_phase == LEAD_STEP_BEFORE_ONSET) & status["started"]
+        if onset.any():
+            relative = np.radians(status["angle_deg"][onset]) - s["heading"][onset]
+            sagittal = np.abs(np.sin(relative)) <= np.sin(np.radians(self.config.lead_step_sector_deg)) + 1e-9
+            self.lead_step_phase[onset] = np.where(sagittal, LEAD_STEP_AWAITING, LEAD_STEP_DONE)
+        awaiting = self.lead_step_phase == LEAD_STEP_AWAITING
+        events = R.first_step_events(self.prev_contact, s["foot_contact"], self.lead_leg, awaiting)
+        self.lead_step_phase[events != 0] = LEAD_STEP_DONE
+        return events
 
     # ----- curriculum --------------------------------------------------------------------------
     def update_curriculum(self) -> float:
@@ -585,7 +623,7 @@ class PushRecoveryEnv:
                          "contype": m.geom_contype.copy(), "conaffinity": m.geom_conaffinity.copy(),
                          "group": m.geom_group.copy()})
         keep = ("force_max", "angle_fall_rate", "episode_step", "heading0", "start_turn", "wall_on", "push_force",
-                "lead_leg", "from_reference", "_finished", "hist_pos", "hist_rot", "hist_lin", "hist_ang", "prev_feet",
+                "lead_leg", "lead_step_phase", "from_reference", "_finished", "hist_pos", "hist_rot", "hist_lin", "hist_ang", "prev_feet",
                 "prev_contact", "prev_targets", "state")
         return {"sims": sims, "rng": self.rng.bit_generator.state,
                 **{k: _copy(getattr(self, k)) for k in keep}}

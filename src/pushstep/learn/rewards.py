@@ -133,6 +133,21 @@ def quality_of_terms(terms: np.ndarray, cfg: RewardConfig = RewardConfig()) -> n
     return terms @ np.asarray(cfg.quality_shares, dtype=terms.dtype)
 
 
+def first_step_events(prev_contact: np.ndarray, contact: np.ndarray, lead_leg: np.ndarray,
+                      awaiting: np.ndarray) -> np.ndarray:
+    """(N,) +1 where an agent ``awaiting`` its first step lifts only its preferred foot this control step, -1
+    where it lifts the other foot or both, 0 elsewhere (no lift, or not awaiting).
+
+    ``prev_contact``, ``contact``: (N, 2) foot contacts (left, right) before and after the step; ``lead_leg``
+    (N,): +1 left, -1 right."""
+    lifted = np.asarray(prev_contact, bool) & ~np.asarray(contact, bool)
+    preferred = np.where(np.asarray(lead_leg) > 0, 0, 1)
+    rows = np.arange(len(lifted))
+    only_preferred = lifted[rows, preferred] & ~lifted[rows, 1 - preferred]
+    event = np.where(only_preferred, 1.0, -1.0) * lifted.any(axis=1)
+    return np.where(np.asarray(awaiting, bool), event, 0.0)
+
+
 def imitation_column(r_imit: np.ndarray) -> np.ndarray:
     """The imitation term of Eq. 1 before weighting: (r_imit + 1) / 2 in [0, 1]."""
     return 0.5 * (np.asarray(r_imit) + 1.0)
