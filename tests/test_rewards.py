@@ -149,10 +149,9 @@ def test_heading_shaping_is_potential_based_and_pays_a_turn_back_when_it_happens
 def test_first_step_events_reward_the_preferred_foot_alone_once_per_awaiting_agent():
     from pushstep.learn.rewards import first_step_events
 
-    before = np.ones((6, 2), bool)
-    after = np.array([[False, True], [True, False], [False, False], [True, True], [False, True], [True, False]])
+    air = np.array([[3, 0], [1, 3], [3, 3], [2, 1], [0, 3], [3, 0]])
     lead = np.array([1.0, 1.0, -1.0, 1.0, -1.0, -1.0])  # +1 left foot (column 0), -1 right foot (column 1)
     awaiting = np.array([True, True, True, True, True, False])
-    np.testing.assert_array_equal(first_step_events(before, after, lead, awaiting), [1, -1, -1, 0, -1, 0])
-    # a foot already in the air does not lift again
-    np.testing.assert_array_equal(first_step_events(after, after, lead, np.ones(6, bool)), np.zeros(6))
+    np.testing.assert_array_equal(first_step_events(air, 3, lead, awaiting), [1, -1, -1, 0, 1, 0])
+    # a foot counts once per flight: on the step its time in the air reaches the minimum, not after
+    np.testing.assert_array_equal(first_step_events(air + 1, 3, lead, np.ones(6, bool)), [0, 0, 0, 1, 0, 0])

@@ -1,10 +1,11 @@
 """Which leg steps first after the push's onset, against the preferred leg, with the policy's mean actions.
 
-python diag_leg.py POLICY ANGLE [SEEDS...]: forces 60 / 105 / 150 / 195 N, 4 trials each per seed (the Table-1
+python diag_leg.py POLICY ANGLE [SEEDS...] (SAMPLED=1 in the environment: sampled actions, as in training): forces 60 / 105 / 150 / 195 N, 4 trials each per seed (the Table-1
 protocol's onset 1.0 s and duration 1.0 s). Prints, per seed and over all: success, the share of trials whose first
 lift-off after the onset is the preferred leg's foot (both feet lifting in the same control step counted apart),
 and success among those that do, those that step with the other leg, and those that lift both.
 """
+import os
 import sys
 
 import numpy as np
@@ -19,6 +20,7 @@ actor, cfg, _ = load_policy(sys.argv[1])
 angle = float(sys.argv[2])
 seeds = [int(s) for s in sys.argv[3:]] or [41, 43]
 frozen = FrozenActor(actor)
+SAMPLED = os.environ.get("SAMPLED") == "1"
 forces = np.repeat([60.0, 105.0, 150.0, 195.0], 4)
 rows = []
 for seed in seeds:
@@ -37,7 +39,13 @@ for seed in seeds:
                 log["lift_s"][i] = log["t"] / cfg.control_hz - 1.0
         log["prev"] = now
 
-    res = run_trials(lambda obs: frozen.mean_and_std(torch.from_numpy(obs))[0].numpy(), np.full(len(forces), angle),
+    noise = torch.Generator().manual_seed(seed)
+
+    def act(obs):
+        mean, std = frozen.mean_and_std(torch.from_numpy(obs))
+        return (mean + std * torch.randn(mean.shape, generator=noise) if SAMPLED else mean).numpy()
+
+    res = run_trials(act, np.full(len(forces), angle),
                      forces, np.ones(len(forces)), cfg, seed=seed, noise=True, on_step=watch)
     preferred_foot = np.where(log["leg"] > 0, 0, 1)
     stepped = log["first"] >= 0

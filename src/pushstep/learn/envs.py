@@ -153,12 +153,17 @@ class EnvConfig:
     lead_step_reward: float = 0.0
     """Added to r_foot (so r_quality gains it times r_foot's ``quality_shares`` entry) on the control step an agent
     pushed within ``lead_step_sector_deg`` of straight in front or behind (relative to its facing at the push's
-    onset) first lifts a foot after the onset: +this when it lifts only its preferred leg's foot, -this when it
-    lifts the other or both (:func:`~pushstep.learn.rewards.first_step_events`; needs ``observe_lead_leg``). Why:
+    onset) first keeps a foot off the ground for ``lead_step_air_s`` after the onset: +this when that is only its
+    preferred leg's foot, -this when it is the other or both (:func:`~pushstep.learn.rewards.first_step_events`;
+    needs ``observe_lead_leg``). Why:
     pushed straight on, a mirror-symmetric policy's mean action steps with neither leg (session 29: straight
     behind it lifts both feet at once in 6 of 12 trials, straight in front it stands 0.9 s before it shuffles);
     in training the exploration noise picks a leg, so nothing rewards the mean for choosing one, and the
     observed leg alone stayed unused. 0 = off."""
+    lead_step_air_s: float = 0.1
+    """How long a foot must stay off the ground to count as a step for ``lead_step_reward`` (rounded to control
+    steps, at least one). Session 29: counting every lift-off, the exploration noise's chatter decided the event
+    (sampled actions lifted a foot 0.17 s after the onset at every force, with either leg as often)."""
     lead_step_sector_deg: float = 15.0
     """Half-width of the sectors around straight in front and straight behind where ``lead_step_reward``
     applies; pushed further off the sagittal line, the push itself decides which leg steps."""
@@ -209,6 +214,8 @@ class EnvConfig:
             raise ValueError("disc_lead_leg needs observe_lead_leg (the policy must see the leg it is judged by)")
         if self.lead_step_reward < 0 or (self.lead_step_reward > 0 and not self.observe_lead_leg):
             raise ValueError("lead_step_reward must be >= 0 and, when > 0, needs observe_lead_leg")
+        if not self.lead_step_air_s >= 0.0:
+            raise ValueError(f"lead_step_air_s must be >= 0, got {self.lead_step_air_s!r}")
         if not 0.0 <= self.lead_step_sector_deg <= 90.0:
             raise ValueError(f"lead_step_sector_deg must be in [0, 90], got {self.lead_step_sector_deg!r}")
         if not 0.0 <= self.heading_limit_deg < 180.0:
@@ -281,7 +288,9 @@ class PushRecoveryEnv:
         """(N,) preferred stepping leg of each agent's episode, +1 left, -1 right (``observe_lead_leg``)."""
         self.lead_step_phase = np.full(self.n, LEAD_STEP_DONE, dtype=np.int8)
         """(N,) where each agent stands in its episode's first step (``lead_step_reward``): before the push's
-        onset, awaiting the first lift-off of a push on the sagittal line, or done."""
+        onset, awaiting the first step after a push on the sagittal line, or done."""
+        self.air_steps = np.zeros((self.n, 2), dtype=np.int32)
+        """(N, 2) control steps each foot has been off the ground without a break (``lead_step_reward``)."""
         self.push_force = np.zeros(self.n)
         self.prev_targets = np.tile(sk.neutral_qpos[7:], (self.n, 1))
         """(N, J) PD targets of the last control step (the low-pass state of ``action_smoothing``)."""
@@ -452,6 +461,7 @@ class PushRecoveryEnv:
         self.push_force[ids] = p["force"]
         if cfg.observe_lead_leg:
             self.lead_leg[ids] = p["lead_leg"] if "lead_leg" in p else self.rng.choice([-1.0, 1.0], len(ids))
+        self.air_steps[ids] = 0
         self.lead_step_phase[ids] = np.where((np.asarray(p["force"]) > 0) & ~from_ref, LEAD_STEP_BEFORE_ONSET,
                                              LEAD_STEP_DONE)
 
@@ -589,7 +599,9 @@ class PushRecoveryEnv:
             sagittal = np.abs(np.sin(relative)) <= np.sin(np.radians(self.config.lead_step_sector_deg)) + 1e-9
             self.lead_step_phase[onset] = np.where(sagittal, LEAD_STEP_AWAITING, LEAD_STEP_DONE)
         awaiting = self.lead_step_phase == LEAD_STEP_AWAITING
-        events = R.first_step_events(self.prev_contact, s["foot_contact"], self.lead_leg, awaiting)
+        self.air_steps = np.where(s["foot_contact"], 0, self.air_steps + 1).astype(np.int32)
+        min_air = max(1, int(round(self.config.lead_step_air_s * self.config.control_hz)))
+        events = R.first_step_events(self.air_steps, min_air, self.lead_leg, awaiting)
         self.lead_step_phase[events != 0] = LEAD_STEP_DONE
         return events
 
@@ -623,7 +635,7 @@ class PushRecoveryEnv:
                          "contype": m.geom_contype.copy(), "conaffinity": m.geom_conaffinity.copy(),
                          "group": m.geom_group.copy()})
         keep = ("force_max", "angle_fall_rate", "episode_step", "heading0", "start_turn", "wall_on", "push_force",
-                "lead_leg", "lead_step_phase", "from_reference", "_finished", "hist_pos", "hist_rot", "hist_lin", "hist_ang", "prev_feet",
+                "lead_leg", "lead_step_phase", "air_steps", "from_reference", "_finished", "hist_pos", "hist_rot", "hist_lin", "hist_ang", "prev_feet",
                 "prev_contact", "prev_targets", "state")
         return {"sims": sims, "rng": self.rng.bit_generator.state,
                 **{k: _copy(getattr(self, k)) for k in keep}}

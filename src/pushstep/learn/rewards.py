@@ -133,18 +133,20 @@ def quality_of_terms(terms: np.ndarray, cfg: RewardConfig = RewardConfig()) -> n
     return terms @ np.asarray(cfg.quality_shares, dtype=terms.dtype)
 
 
-def first_step_events(prev_contact: np.ndarray, contact: np.ndarray, lead_leg: np.ndarray,
+def first_step_events(air_steps: np.ndarray, min_air_steps: int, lead_leg: np.ndarray,
                       awaiting: np.ndarray) -> np.ndarray:
-    """(N,) +1 where an agent ``awaiting`` its first step lifts only its preferred foot this control step, -1
-    where it lifts the other foot or both, 0 elsewhere (no lift, or not awaiting).
+    """(N,) +1 where an agent ``awaiting`` its first step has kept only its preferred foot off the ground for
+    ``min_air_steps`` control steps, -1 where the other foot or both got there first, 0 elsewhere.
 
-    ``prev_contact``, ``contact``: (N, 2) foot contacts (left, right) before and after the step; ``lead_leg``
-    (N,): +1 left, -1 right."""
-    lifted = np.asarray(prev_contact, bool) & ~np.asarray(contact, bool)
+    ``air_steps``: (N, 2) control steps each foot (left, right) has been off the ground without a break, this
+    step included; ``lead_leg`` (N,): +1 left, -1 right. A foot reaches the count once per flight (the step on
+    which it equals ``min_air_steps``), so brief lift-offs (the feet chatter under the exploration noise) do not
+    count as steps."""
+    stepped = np.asarray(air_steps) == min_air_steps
     preferred = np.where(np.asarray(lead_leg) > 0, 0, 1)
-    rows = np.arange(len(lifted))
-    only_preferred = lifted[rows, preferred] & ~lifted[rows, 1 - preferred]
-    event = np.where(only_preferred, 1.0, -1.0) * lifted.any(axis=1)
+    rows = np.arange(len(stepped))
+    only_preferred = stepped[rows, preferred] & ~stepped[rows, 1 - preferred]
+    event = np.where(only_preferred, 1.0, -1.0) * stepped.any(axis=1)
     return np.where(np.asarray(awaiting, bool), event, 0.0)
 
 
