@@ -1,6 +1,7 @@
 """Which leg steps first after the push's onset, against the preferred leg, with the policy's mean actions.
 
-python diag_leg.py POLICY ANGLE [SEEDS...] (SAMPLED=1 in the environment: sampled actions, as in training): forces 60 / 105 / 150 / 195 N, 4 trials each per seed (the Table-1
+python diag_leg.py POLICY ANGLE [SEEDS...] (SAMPLED=1 in the environment: sampled actions, as in training;
+START_NOISE=0: no joint noise at the start, so pose and push are exactly left-right symmetric): forces 60 / 105 / 150 / 195 N, 4 trials each per seed (the Table-1
 protocol's onset 1.0 s and duration 1.0 s). Prints, per seed and over all: success, the share of trials whose first
 lift-off after the onset is the preferred leg's foot (both feet lifting in the same control step counted apart),
 and success among those that do, those that step with the other leg, and those that lift both.
@@ -21,6 +22,7 @@ angle = float(sys.argv[2])
 seeds = [int(s) for s in sys.argv[3:]] or [41, 43]
 frozen = FrozenActor(actor)
 SAMPLED = os.environ.get("SAMPLED") == "1"
+START_NOISE = os.environ.get("START_NOISE", "1") != "0"
 forces = np.repeat([60.0, 105.0, 150.0, 195.0], 4)
 rows = []
 for seed in seeds:
@@ -46,7 +48,7 @@ for seed in seeds:
         return (mean + std * torch.randn(mean.shape, generator=noise) if SAMPLED else mean).numpy()
 
     res = run_trials(act, np.full(len(forces), angle),
-                     forces, np.ones(len(forces)), cfg, seed=seed, noise=True, on_step=watch)
+                     forces, np.ones(len(forces)), cfg, seed=seed, noise=START_NOISE, on_step=watch)
     preferred_foot = np.where(log["leg"] > 0, 0, 1)
     stepped = log["first"] >= 0
     match = stepped & (log["first"] == preferred_foot)
