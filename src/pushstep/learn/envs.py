@@ -155,9 +155,9 @@ class EnvConfig:
     pushed within ``lead_step_sector_deg`` of straight in front or behind (relative to its facing at the push's
     onset) first keeps a foot off the ground for ``lead_step_air_s`` after the onset: +this when that is only its
     preferred leg's foot, -this when it is the other or both (:func:`~pushstep.learn.rewards.first_step_events`;
-    needs ``observe_lead_leg``). Why:
-    pushed straight on, a mirror-symmetric policy's mean action steps with neither leg (session 29: straight
-    behind it lifts both feet at once in 6 of 12 trials, straight in front it stands 0.9 s before it shuffles);
+    needs ``observe_lead_leg``). Why: pushed straight on, a mirror-symmetric policy's mean action steps with
+    neither leg (session 29: straight behind it lifts both feet at once in 6 of 12 trials, straight in front it
+    stands 0.7-0.9 s before it shuffles);
     in training the exploration noise picks a leg, so nothing rewards the mean for choosing one, and the
     observed leg alone stayed unused. 0 = off."""
     lead_step_air_s: float = 0.1
@@ -635,8 +635,8 @@ class PushRecoveryEnv:
                          "contype": m.geom_contype.copy(), "conaffinity": m.geom_conaffinity.copy(),
                          "group": m.geom_group.copy()})
         keep = ("force_max", "angle_fall_rate", "episode_step", "heading0", "start_turn", "wall_on", "push_force",
-                "lead_leg", "lead_step_phase", "air_steps", "from_reference", "_finished", "hist_pos", "hist_rot", "hist_lin", "hist_ang", "prev_feet",
-                "prev_contact", "prev_targets", "state")
+                "lead_leg", "lead_step_phase", "air_steps", "from_reference", "_finished", "hist_pos", "hist_rot",
+                "hist_lin", "hist_ang", "prev_feet", "prev_contact", "prev_targets", "state")
         return {"sims": sims, "rng": self.rng.bit_generator.state,
                 **{k: _copy(getattr(self, k)) for k in keep}}
 

@@ -62,20 +62,18 @@ def clip_lead_legs(clips: Sequence) -> list[float]:
     some and the right in others (ours: straight in front and behind); pushed sideways, the push decides the
     leg, so those clips, clips that take no step, and clips without push or step metadata (turns, BVH
     imports) get 0. The first step is ``meta.extra["steps"][0]["foot"]`` (``left`` / ``right``)."""
-    def first_foot(clip) -> str | None:
+    def direction_and_first_foot(clip) -> tuple[float, str] | None:
         steps = clip.meta.extra.get("steps") or []
-        return steps[0].get("foot") if steps and clip.meta.push_angle_deg is not None else None
+        if not steps or clip.meta.push_angle_deg is None:
+            return None
+        return round(float(clip.meta.push_angle_deg) % 360.0, 3), steps[0].get("foot")
 
-    feet_by_angle: dict[float, set[str]] = {}
-    for clip in clips:
-        if (foot := first_foot(clip)) is not None:
-            feet_by_angle.setdefault(round(float(clip.meta.push_angle_deg) % 360.0, 3), set()).add(foot)
-    legs = []
-    for clip in clips:
-        foot = first_foot(clip)
-        free = foot is not None and len(feet_by_angle[round(float(clip.meta.push_angle_deg) % 360.0, 3)]) > 1
-        legs.append({"left": 1.0, "right": -1.0}.get(foot, 0.0) if free else 0.0)
-    return legs
+    firsts = [direction_and_first_foot(clip) for clip in clips]
+    feet_by_direction: dict[float, set[str]] = {}
+    for first in filter(None, firsts):
+        feet_by_direction.setdefault(first[0], set()).add(first[1])
+    return [{"left": 1.0, "right": -1.0}.get(first[1], 0.0) if first and len(feet_by_direction[first[0]]) > 1 else 0.0
+            for first in firsts]
 
 
 def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], walls: Sequence[bool],
