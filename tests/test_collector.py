@@ -44,3 +44,38 @@ def test_time_outs_are_kept_for_bootstrapping_and_batches_chain():
     np.testing.assert_array_equal(ro2.obs[0], ro.obs[-1])
     assert ro.rewards[..., 0].max() == 0.0  # the imitation column is the learner's to fill
     collector.close()
+
+
+def test_hindsight_relabels_the_steps_since_the_onset_within_the_episode():
+    from pushstep.learn.collector import relabel_lead_legs
+
+    lead = np.ones((6, 3))
+    awaiting = np.zeros((6, 3), bool)
+    relabel = np.zeros((6, 3))
+    ended = np.zeros((6, 3), bool)
+    awaiting[2:5, 0] = True  # agent 0: onset at step 2, stepped with the right leg at step 4
+    relabel[4, 0] = -1.0
+    awaiting[:3, 1] = True  # agent 1: awaiting since before the batch, stepped at step 2
+    relabel[2, 1] = -1.0
+    awaiting[0, 2] = True  # agent 2: an episode ended awaiting at step 0; the next one's onset at step 1
+    ended[0, 2] = True
+    awaiting[1:4, 2] = True
+    relabel[3, 2] = -1.0
+    out = relabel_lead_legs(lead, awaiting, relabel, ended)
+    np.testing.assert_array_equal(out[:, 0], [1, 1, -1, -1, -1, 1])
+    np.testing.assert_array_equal(out[:, 1], [-1, -1, -1, 1, 1, 1])
+    np.testing.assert_array_equal(out[:, 2], [1, -1, -1, -1, 1, 1])
+    np.testing.assert_array_equal(lead, np.ones((6, 3)))  # a copy
+
+
+def test_first_step_runs_mark_the_onset_to_the_one_foot_step():
+    from pushstep.learn.collector import first_step_runs
+
+    awaiting = np.zeros((5, 2), bool)
+    first_step = np.zeros((5, 2))
+    awaiting[1:4, 0] = True
+    first_step[3, 0] = 1.0  # agent 0: onset at step 1, first step (left) at step 3
+    awaiting[:, 1] = True  # agent 1: still awaiting at the batch's end: nothing to mark
+    runs = first_step_runs(awaiting, first_step, np.zeros((5, 2), bool))
+    np.testing.assert_array_equal(runs[:, 0], [False, True, True, True, False])
+    assert not runs[:, 1].any()

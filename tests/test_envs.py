@@ -405,3 +405,34 @@ def test_the_first_step_waits_for_the_onset_and_only_pushes_on_the_sagittal_line
         assert env.lead_step_phase[0] == LEAD_STEP_AWAITING
     finally:
         env.close()
+
+
+def test_a_first_step_with_the_other_leg_becomes_the_preferred_leg_in_hindsight():
+    from pushstep.body.skeleton import skeleton
+
+    with pytest.raises(ValueError, match="lead_leg_hindsight"):
+        EnvConfig(lead_leg_hindsight=True)
+    names = skeleton().joint_names
+    cfg = EnvConfig(n_envs=3, n_scenes=1, episode_s=2.0, observe_lead_leg=True, lead_leg_hindsight=True,
+                    heading_offset_probability=0.0, reference_start_probability=0.0)
+    env = PushRecoveryEnv(cfg, seed=2, auto_reset=False)
+    try:
+        # pushed from the front, left- and right-footed; pushed from the side (the push picks the leg there)
+        env.reset({"angle": np.array([180.0, 180.0, 90.0]), "force": np.full(3, 80.0), "duration": np.ones(3),
+                   "onset": np.full(3, 0.1), "wall": np.zeros(3, bool), "lead_leg": np.array([1.0, -1.0, 1.0])},
+                  noise=False)
+        lift_right = np.zeros((3, env.act_dim))
+        lift_right[:, [names.index("right_hip_flex"), names.index("right_knee_flex")]] = 1.0
+        relabels, first_steps = [], []
+        for k in range(12):
+            obs, _, _, _, info = env.step(lift_right if k >= 4 else np.zeros_like(lift_right))
+            relabels.append(info["lead_leg_relabel"])
+            first_steps.append(info["lead_first_step"])
+        # every agent lifted its right foot for good; only the left-footed one on the sagittal line is relabelled
+        assert not info["foot_contact"][:, 1].any()
+        np.testing.assert_array_equal(np.sum(relabels, axis=0), [-1.0, 0.0, 0.0])
+        np.testing.assert_array_equal(np.sum(first_steps, axis=0), [-1.0, -1.0, 0.0])
+        np.testing.assert_array_equal(env.lead_leg, [-1.0, -1.0, 1.0])
+        np.testing.assert_array_equal(obs[:, env.lead_leg_column], [-1.0, -1.0, 1.0])
+    finally:
+        env.close()

@@ -146,3 +146,33 @@ def test_update_on_pre_normalised_bf16_inputs_equals_the_plain_update():
     for first, second in ((a0, a1), (c0, c1)):
         for key in first:
             assert torch.equal(first[key], second[key]), key
+
+
+def test_first_step_cloning_pulls_the_mean_toward_its_better_than_expected_actions_only():
+    def run(weight: float, sign: float) -> tuple[float, dict]:
+        torch.manual_seed(0)
+        actor = Actor(2, 1, ActorConfig(hidden=(16,), init_std=0.3))
+        critic = MultiCritic(2, 1, CriticConfig(hidden=(16,)))
+        config = PPOConfig(epochs=2, minibatch_size=64, actor_lr=1e-3, target_kl=None, first_step_bc_weight=weight)
+        updater = PPOUpdater(actor, critic, reward_weights=[1.0], config=config)
+        leg = torch.where(torch.arange(128) % 2 == 0, 1.0, -1.0)
+        obs = torch.stack([torch.randn(128), leg], dim=1)
+        actions = 0.5 * leg[:, None]  # each marked sample stepped with its observed leg
+        marked = torch.arange(0, 128, 3)  # both legs
+        advantages = torch.randn(128, 1)
+        advantages[marked] = sign * (advantages.abs().max() + 1.0)
+        with torch.no_grad():
+            logp = actor.distribution(obs).log_prob(actions).sum(-1)
+        for _ in range(30):
+            stats = updater.update(PPOBatch(obs, actions, logp, advantages, torch.zeros(128, 1),
+                                            first_steps=marked))
+        with torch.no_grad():
+            error = (actor.distribution(obs[marked]).mean - actions[marked]).abs().mean().item()
+        return error, stats
+
+    cloned, stats = run(2.0, +1.0)
+    plain, plain_stats = run(0.0, +1.0)
+    assert cloned < 0.5 * plain, (cloned, plain)
+    assert "first_step_bc_loss" in stats and "first_step_bc_loss" not in plain_stats
+    worse, worse_stats = run(2.0, -1.0)  # worse than expected: nothing to clone
+    assert "first_step_bc_loss" not in worse_stats

@@ -155,3 +155,12 @@ def test_first_step_events_reward_the_preferred_foot_alone_once_per_awaiting_age
     np.testing.assert_array_equal(first_step_events(air, 3, lead, awaiting), [1, -1, -1, 0, 1, 0])
     # a foot counts once per flight: on the step its time in the air reaches the minimum, not after
     np.testing.assert_array_equal(first_step_events(air + 1, 3, lead, np.ones(6, bool)), [0, 0, 0, 1, 0, 0])
+
+
+def test_first_step_leg_names_the_foot_that_stepped_alone():
+    from pushstep.learn.rewards import first_step_leg
+
+    air = np.array([[3, 0], [1, 3], [3, 3], [2, 1], [4, 0]])
+    awaiting = np.array([True, True, True, True, True])
+    np.testing.assert_array_equal(first_step_leg(air, 3, awaiting), [1, -1, 0, 0, 0])
+    np.testing.assert_array_equal(first_step_leg(air, 3, np.zeros(5, bool)), [0, 0, 0, 0, 0])

@@ -270,3 +270,17 @@ def test_reward_weight_warmup_moves_linearly_to_eq1_and_reaches_the_update():
 def test_bad_reward_weight_warmup_is_refused_naming_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         replace(smoke(), **{field: value})
+
+
+def test_first_step_cloning_needs_the_hindsight_leg():
+    from pushstep.learn.nets import Actor, ActorConfig, CriticConfig, MultiCritic
+    from pushstep.learn.ppo import PPOConfig, PPOUpdater
+
+    cfg = smoke()
+    with pytest.raises(ValueError, match="first_step_bc_weight"):
+        replace(cfg, ppo=replace(cfg.ppo, first_step_bc_weight=1.0))
+    env = replace(cfg.env, observe_lead_leg=True, lead_leg_hindsight=True)
+    assert replace(cfg, env=env, ppo=replace(cfg.ppo, first_step_bc_weight=1.0)).ppo.first_step_bc_weight == 1.0
+    with pytest.raises(ValueError, match="first_step_bc_weight"):
+        PPOUpdater(Actor(2, 1, ActorConfig(hidden=(4,))), MultiCritic(2, 1, CriticConfig(hidden=(4,))), [1.0],
+                   PPOConfig(first_step_bc_weight=-1.0))

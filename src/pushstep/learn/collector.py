@@ -49,8 +49,52 @@ class Rollout:
     """(T, N) both feet on the ground after each step."""
     unstable_resets: int = 0
     """The env's count of physics steps MuJoCo found unstable, so far (after the collection)."""
+    first_steps: int = 0
+    """One-foot first steps after a push on the sagittal line during the collection (``EnvConfig.lead_step_reward``
+    or ``lead_leg_hindsight``)."""
+    relabelled: int = 0
+    """Of those, the steps with the other leg than the preferred one, relabelled in hindsight
+    (``EnvConfig.lead_leg_hindsight``); half of ``first_steps`` while the policy ignores the leg."""
+    first_step_frames: np.ndarray | None = None
+    """(T, N) the steps from a sagittal push's onset to the agent's first one-foot step
+    (:func:`first_step_runs`; ``EnvConfig.lead_leg_hindsight``, else None)."""
     angle_fall_rate: np.ndarray | None = None
     """The env's running fall rate per push-direction sector after the collection (None before session 24)."""
+
+
+def _run_start(awaiting: np.ndarray, ended: np.ndarray, t: int, i: int) -> int:
+    """The first step of agent ``i``'s run of ``awaiting`` steps that ends at step ``t``, within its episode."""
+    start = t
+    while start > 0 and awaiting[start - 1, i] and not ended[start - 1, i]:
+        start -= 1
+    return start
+
+
+def relabel_lead_legs(lead: np.ndarray, awaiting: np.ndarray, relabel: np.ndarray, ended: np.ndarray) -> np.ndarray:
+    """Hindsight relabelling (``EnvConfig.lead_leg_hindsight``) of the preferred leg observed at each step: where
+    ``relabel[t, i]`` names a leg (+1 / -1), that leg replaces ``lead[t', i]`` for step t and every step before it
+    back to the first of its run of ``awaiting`` steps in the same episode (the push's onset, or the batch's first
+    step).
+
+    ``lead``: (T, N) observed leg at each step's start; ``awaiting``, ``relabel``: (T, N) the env's
+    ``info["lead_awaiting"]`` and ``info["lead_leg_relabel"]`` of each step; ``ended``: (T, N) the step ended its
+    episode. Returns a relabelled copy."""
+    out = np.array(lead, copy=True)
+    awaiting, ended = np.asarray(awaiting, bool), np.asarray(ended, bool)
+    for t, i in zip(*np.nonzero(relabel)):
+        out[_run_start(awaiting, ended, t, i):t + 1, i] = relabel[t, i]
+    return out
+
+
+def first_step_runs(awaiting: np.ndarray, first_step: np.ndarray, ended: np.ndarray) -> np.ndarray:
+    """(T, N) the steps from a sagittal push's onset (or the batch's first step) to the agent's first one-foot
+    step, that step included; ``first_step``: (T, N) the env's ``info["lead_first_step"]`` (nonzero on the step a
+    foot alone has been off the ground long enough), the rest as in :func:`relabel_lead_legs`."""
+    runs = np.zeros(np.shape(awaiting), bool)
+    awaiting, ended = np.asarray(awaiting, bool), np.asarray(ended, bool)
+    for t, i in zip(*np.nonzero(first_step)):
+        runs[_run_start(awaiting, ended, t, i):t + 1, i] = True
+    return runs
 
 
 class Collector:
@@ -81,6 +125,9 @@ class Collector:
                      cut=np.zeros((steps, n), bool), fake=np.empty((steps, n) + self.fake_shape, np.float32),
                      com_speed=np.empty((steps, n), np.float32), double_support=np.empty((steps, n), bool))
         frozen = FrozenActor(policy)  # the policy does not change during a collection
+        hindsight = env.config.lead_leg_hindsight
+        if hindsight:
+            awaiting, relabel, first_step = np.zeros((steps, n), bool), np.zeros((steps, n)), np.zeros((steps, n))
         for t in range(steps):
             ro.obs[t] = self.obs
             mean, std = frozen.mean_and_std(torch.from_numpy(self.obs))
@@ -98,10 +145,20 @@ class Collector:
             ro.com_speed[t] = np.hypot(info["com_velocity"][:, 0], info["com_velocity"][:, 1])
             ro.double_support[t] = info["foot_contact"].all(axis=1)
             ro.turned += int(info["turned"].sum())
+            if hindsight:
+                awaiting[t], relabel[t], first_step[t] = (info["lead_awaiting"], info["lead_leg_relabel"],
+                                                          info["lead_first_step"])
+            ro.first_steps += int(np.count_nonzero(info["lead_first_step"]))
             if ro.cut[t].any():
                 ids = np.flatnonzero(ro.cut[t])
                 ro.final.append((t, ids, info["final_obs"][ids]))
         ro.obs[steps] = self.obs
+        if hindsight:
+            ended = ro.fell | ro.cut
+            col = env.lead_leg_column
+            ro.obs[:steps, :, col] = relabel_lead_legs(ro.obs[:steps, :, col], awaiting, relabel, ended)
+            ro.relabelled = int(np.count_nonzero(relabel))
+            ro.first_step_frames = first_step_runs(awaiting, first_step, ended)
         ro.survival = env.update_curriculum()
         ro.force_max = env.force_max
         ro.unstable_resets = int(env.unstable_resets)

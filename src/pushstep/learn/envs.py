@@ -37,7 +37,7 @@ REWARD_NAMES = ("balance", "quality")
 OBS_FRAMES = 4
 DISC_FRAMES = 5
 LEAD_STEP_BEFORE_ONSET, LEAD_STEP_AWAITING, LEAD_STEP_DONE = 0, 1, 2
-"""Phases of an episode's first step (``EnvConfig.lead_step_reward``)."""
+"""Phases of an episode's first step (``EnvConfig.lead_step_reward``, ``EnvConfig.lead_leg_hindsight``)."""
 HIDDEN_GROUP = 3
 """Geom group of switched-off walls (not drawn: renderers show groups 0-2 by default)."""
 SOLE_SITES = tuple(n for n in SITE_NAMES if "_sole_" in n)
@@ -161,12 +161,22 @@ class EnvConfig:
     in training the exploration noise picks a leg, so nothing rewards the mean for choosing one, and the
     observed leg alone stayed unused. 0 = off."""
     lead_step_air_s: float = 0.1
-    """How long a foot must stay off the ground to count as a step for ``lead_step_reward`` (rounded to control
-    steps, at least one). Session 29: counting every lift-off, the exploration noise's chatter decided the event
+    """How long a foot must stay off the ground to count as a step for ``lead_step_reward`` and
+    ``lead_leg_hindsight`` (rounded to control steps, at least one). Session 29: counting every lift-off, the exploration noise's chatter decided the event
     (sampled actions lifted a foot 0.17 s after the onset at every force, with either leg as often)."""
     lead_step_sector_deg: float = 15.0
-    """Half-width of the sectors around straight in front and straight behind where ``lead_step_reward``
-    applies; pushed further off the sagittal line, the push itself decides which leg steps."""
+    """Half-width of the sectors around straight in front and straight behind where ``lead_step_reward`` and
+    ``lead_leg_hindsight`` apply; pushed further off the sagittal line, the push itself decides which leg steps."""
+    lead_leg_hindsight: bool = False
+    """Hindsight relabelling of the preferred leg (needs ``observe_lead_leg``): pushed within
+    ``lead_step_sector_deg`` of straight in front or behind, when the first step after the onset is one foot alone
+    off the ground for ``lead_step_air_s`` and that foot is not the preferred leg's, the episode's preferred leg
+    becomes that foot's leg from then on, and ``info["lead_leg_relabel"]`` (+1 / -1, 0 elsewhere) asks the
+    collector to write it into the observations since the onset (``info["lead_awaiting"]``), as if the agent had
+    preferred it all along. Why: the noise picks the leg in training, so the leg observed at the onset said nothing
+    about the leg that stepped, and PPO's gains of a step with the left leg and one with the right cancelled at a
+    symmetric state (session 29: the first-layer weights of the leg stayed at 0.05, with or without a reward for
+    the first step). Relabelled, every one-foot first step is a step with the observed leg. A hop changes nothing."""
     heading_limit_deg: float = 0.0
     """End the episode, as a fall does (terminated, not bootstrapped), once the heading has turned more than
     this from the start heading beyond the turn the episode started with (a ``heading_offset_deg`` start or a
@@ -212,6 +222,8 @@ class EnvConfig:
             raise ValueError(f"heading_offset_deg must be in [0, 180), got {self.heading_offset_deg!r}")
         if self.disc_lead_leg and not self.observe_lead_leg:
             raise ValueError("disc_lead_leg needs observe_lead_leg (the policy must see the leg it is judged by)")
+        if self.lead_leg_hindsight and not self.observe_lead_leg:
+            raise ValueError("lead_leg_hindsight needs observe_lead_leg (it relabels the observed leg)")
         if self.lead_step_reward < 0 or (self.lead_step_reward > 0 and not self.observe_lead_leg):
             raise ValueError("lead_step_reward must be >= 0 and, when > 0, needs observe_lead_leg")
         if not self.lead_step_air_s >= 0.0:
@@ -271,6 +283,8 @@ class PushRecoveryEnv:
         self.n_bodies = len(sk.body_names)
         self.obs_dim = (OBS_FRAMES * self.n_bodies * LINK_FEATURES + (HEADING_FEATURES if cfg.observe_heading else 0)
                         + (LEAD_LEG_FEATURES if cfg.observe_lead_leg else 0))
+        self.lead_leg_column = self.obs_dim - 1 if cfg.observe_lead_leg else None
+        """Index of the preferred leg in the observation (it comes last), or None where it is not observed."""
         self.act_dim = sk.dof
         self.mass = sk.mass
         self.origin = np.concatenate([p.sim.scene.layout.positions for p in self.parts])
@@ -287,10 +301,11 @@ class PushRecoveryEnv:
         self.lead_leg = np.ones(self.n)
         """(N,) preferred stepping leg of each agent's episode, +1 left, -1 right (``observe_lead_leg``)."""
         self.lead_step_phase = np.full(self.n, LEAD_STEP_DONE, dtype=np.int8)
-        """(N,) where each agent stands in its episode's first step (``lead_step_reward``): before the push's
+        """(N,) where each agent stands in its episode's first step (``lead_step_reward``, ``lead_leg_hindsight``): before the push's
         onset, awaiting the first step after a push on the sagittal line, or done."""
         self.air_steps = np.zeros((self.n, 2), dtype=np.int32)
-        """(N, 2) control steps each foot has been off the ground without a break (``lead_step_reward``)."""
+        """(N, 2) control steps each foot has been off the ground without a break (``lead_step_reward``,
+        ``lead_leg_hindsight``)."""
         self.push_force = np.zeros(self.n)
         self.prev_targets = np.tile(sk.neutral_qpos[7:], (self.n, 1))
         """(N, J) PD targets of the last control step (the low-pass state of ``action_smoothing``)."""
@@ -579,19 +594,27 @@ class PushRecoveryEnv:
         internal = R.internal_kinetic_energy(s["kinetic_energy"], self.mass, s["com_vel"])
         # self.state is the state this step started from (for agents reset last step: their fresh start)
         terms = R.quality_terms(sliding, s["heading"], self.heading0, internal, rc, self.state["heading"])
-        if self.config.lead_step_reward > 0:
-            terms[:, 0] += self.config.lead_step_reward * self._first_step_events(s)
+        awaiting, leg, relabel = np.zeros(self.n, bool), np.zeros(self.n), np.zeros(self.n)
+        if self.config.lead_step_reward > 0 or self.config.lead_leg_hindsight:
+            awaiting, events, leg = self._first_step(s)
+            terms[:, 0] += self.config.lead_step_reward * events
+            if self.config.lead_leg_hindsight:
+                relabel = np.where((leg != 0) & (leg != self.lead_leg), leg, 0.0)
+                self.lead_leg = np.where(relabel != 0, relabel, self.lead_leg)
         quality = R.quality_of_terms(terms, rc)
         fallen = (s["head_height"] < FALL_HEAD_HEIGHT_M) | s["nonfoot_ground"]
         heading_dev = np.abs(wrap_angle(s["heading"] - self.heading0))
         measures = {"com": s["com"] - np.c_[self.origin, np.zeros(self.n)], "com_velocity": s["com_vel"],
                     "kinetic_energy": s["kinetic_energy"], "sliding_m": sliding, "heading_dev": heading_dev,
                     "fallen": fallen, "balance": balance, "quality": quality, "quality_terms": terms,
-                    "foot_contact": s["foot_contact"]}
+                    "foot_contact": s["foot_contact"], "lead_awaiting": awaiting, "lead_first_step": leg,
+                    "lead_leg_relabel": relabel}
         return np.stack([balance, quality], axis=1).astype(np.float32), measures
 
-    def _first_step_events(self, s: dict[str, np.ndarray]) -> np.ndarray:
-        """:func:`~pushstep.learn.rewards.first_step_events` of this step, advancing ``lead_step_phase``."""
+    def _first_step(self, s: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """This step's (awaiting, :func:`~pushstep.learn.rewards.first_step_events`,
+        :func:`~pushstep.learn.rewards.first_step_leg`), advancing ``lead_step_phase``: ``awaiting`` marks the
+        agents that were awaiting their first step during it."""
         status = self.push_status()
         onset = (self.lead_step_phase == LEAD_STEP_BEFORE_ONSET) & status["started"]
         if onset.any():
@@ -603,7 +626,7 @@ class PushRecoveryEnv:
         min_air = max(1, int(round(self.config.lead_step_air_s * self.config.control_hz)))
         events = R.first_step_events(self.air_steps, min_air, self.lead_leg, awaiting)
         self.lead_step_phase[events != 0] = LEAD_STEP_DONE
-        return events
+        return awaiting, events, R.first_step_leg(self.air_steps, min_air, awaiting)
 
     # ----- curriculum --------------------------------------------------------------------------
     def update_curriculum(self) -> float:

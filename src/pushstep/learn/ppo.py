@@ -127,10 +127,23 @@ class PPOConfig:
     smoothness_still_speed: float = 0.0
     """> 0: the smoothness loss only on samples of agents standing still, both feet down and the horizontal CoM
     speed below this (m/s; :func:`pushstep.learn.smoothness.quiet_steps`); 0 = on every interior sample."""
+    first_step_bc_weight: float = 0.0
+    """Weight of a behaviour-cloning loss toward the agent's own sampled actions on ``PPOBatch.first_steps`` (the
+    steps from a push's onset on the sagittal line to the agent's first one-foot step) where the combined advantage
+    is positive: the mean of ((mean action - action) / std)^2 over samples and joints, std held fixed (a
+    self-imitation of the steps that went better than expected). With ``EnvConfig.lead_leg_hindsight`` the
+    observed leg of those steps is the leg that stepped, so this ties the choice of leg to it directly; PPO's own
+    gradient there is a few dozen of 4096 samples, drowned by the others' noise. 0 = off."""
     gamma: float = 0.95
     """Discount factor used by :meth:`PPOUpdater.advantages`."""
     lam: float = 0.95
     """GAE lambda used by :meth:`PPOUpdater.advantages`."""
+
+
+def own_action_loss(dist: torch.distributions.Normal, actions: torch.Tensor) -> torch.Tensor:
+    """Behaviour cloning of ``actions`` by the mean of ``dist``: the mean over samples and joints of
+    ((mean - action) / std)^2, the std held fixed (so the loss moves the mean, not the exploration noise)."""
+    return ((dist.mean - actions) / dist.stddev.detach()).square().mean()
 
 
 @dataclass
@@ -161,6 +174,9 @@ class PPOBatch:
     ``b + env_stride``) are in the same episode (:func:`pushstep.learn.smoothness.interior_steps`)."""
     env_stride: int = 0
     """Number of envs ``N``: sample ``b``'s next step is ``b + N``."""
+    first_steps: torch.Tensor | None = None
+    """``(S,)`` flat indices of the samples from a sagittal push's onset to the agent's first one-foot step (for
+    ``PPOConfig.first_step_bc_weight``)."""
 
 
 class PPOUpdater:
@@ -188,6 +204,8 @@ class PPOUpdater:
             raise ValueError(f"ppo.smoothness_weight must be >= 0, got {self.config.smoothness_weight!r}")
         if not (self.config.smoothness_still_speed >= 0 and math.isfinite(self.config.smoothness_still_speed)):
             raise ValueError(f"ppo.smoothness_still_speed must be >= 0, got {self.config.smoothness_still_speed!r}")
+        if not (self.config.first_step_bc_weight >= 0 and math.isfinite(self.config.first_step_bc_weight)):
+            raise ValueError(f"ppo.first_step_bc_weight must be >= 0, got {self.config.first_step_bc_weight!r}")
         if self.config.symmetry_weight > 0 and obs_mirror is None:
             raise ValueError("ppo.symmetry_weight > 0 needs the observation mirror")
         self.obs_mirror = obs_mirror
@@ -268,6 +286,11 @@ class PPOUpdater:
             critic_input = critic_input.to(self.critic.input_dtype)
             shared_input = shared_input and actor_input.dtype == critic_input.dtype
         num_samples = batch.obs.shape[0]
+        imitated = None
+        if cfg.first_step_bc_weight > 0 and batch.first_steps is not None and len(batch.first_steps) > 0:
+            better = batch.first_steps[advantages[batch.first_steps] > 0]
+            if len(better) > 0:
+                imitated = (actor_input[better], batch.actions[better])
         smoothing = cfg.smoothness_weight > 0 and batch.interior is not None and len(batch.interior) > 0
         totals: dict[str, float] = {}
         num_minibatches = 0
@@ -290,6 +313,7 @@ class PPOUpdater:
                     None if old_values is None else old_values[index],
                     batch.obs[index[: cfg.symmetry_samples]] if cfg.symmetry_weight > 0 else None,
                     smooth_input,
+                    imitated,
                 )
                 for key, value in stats.items():
                     totals[key] = totals.get(key, 0.0) + value
@@ -312,10 +336,12 @@ class PPOUpdater:
         old_values: torch.Tensor | None,
         symmetry_obs: torch.Tensor | None,
         smooth_input: torch.Tensor | None = None,
+        imitated: tuple[torch.Tensor, torch.Tensor] | None = None,
     ) -> dict[str, float]:
         """One gradient step of actor and critic on normalised inputs; ``symmetry_obs``: the raw observations
         of the first ``symmetry_samples`` samples (for the mirror, which acts on raw features);
-        ``smooth_input``: normalised inputs of previous, centre and next steps, concatenated in that order."""
+        ``smooth_input``: normalised inputs of previous, centre and next steps, concatenated in that order;
+        ``imitated``: normalised inputs and actions for ``first_step_bc_weight``."""
         cfg = self.config
         dist = self.actor.distribution_normalised(actor_input)
         logp = dist.log_prob(actions).sum(-1)
@@ -334,6 +360,10 @@ class PPOUpdater:
         if smooth_input is not None:
             smoothness = second_difference_loss(*self.actor.distribution_normalised(smooth_input).mean.chunk(3))
             actor_loss = actor_loss + cfg.smoothness_weight * smoothness
+        cloning = None
+        if imitated is not None:
+            cloning = own_action_loss(self.actor.distribution_normalised(imitated[0]), imitated[1])
+            actor_loss = actor_loss + cfg.first_step_bc_weight * cloning
         self.actor_optimizer.zero_grad(set_to_none=True)
         actor_loss.backward()
         nn.utils.clip_grad_norm_(self.actor_params, cfg.max_grad_norm)
@@ -366,6 +396,8 @@ class PPOUpdater:
             stats["symmetry_loss"] = symmetry.item()
         if smoothness is not None:
             stats["smoothness_loss"] = smoothness.item()
+        if cloning is not None:
+            stats["first_step_bc_loss"] = cloning.item()
         for head, head_loss in enumerate(value_loss_per_head.tolist()):
             stats[f"value_loss_{head}"] = head_loss
         return stats

@@ -133,21 +133,27 @@ def quality_of_terms(terms: np.ndarray, cfg: RewardConfig = RewardConfig()) -> n
     return terms @ np.asarray(cfg.quality_shares, dtype=terms.dtype)
 
 
+def first_step_leg(air_steps: np.ndarray, min_air_steps: int, awaiting: np.ndarray) -> np.ndarray:
+    """(N,) the leg of an agent ``awaiting`` its first step that has kept one foot alone off the ground for
+    ``min_air_steps`` control steps this step: +1 left, -1 right; 0 where no foot got there, where both did at
+    once (a hop), and where the agent is not awaiting.
+
+    ``air_steps``: (N, 2) control steps each foot (left, right) has been off the ground without a break, this
+    step included. A foot reaches the count once per flight (the step on which it equals ``min_air_steps``), so
+    brief lift-offs (the feet chatter under the exploration noise) do not count as steps."""
+    stepped = np.asarray(air_steps) == min_air_steps
+    leg = np.where(stepped[:, 0] & ~stepped[:, 1], 1.0, 0.0) - np.where(stepped[:, 1] & ~stepped[:, 0], 1.0, 0.0)
+    return np.where(np.asarray(awaiting, bool), leg, 0.0)
+
+
 def first_step_events(air_steps: np.ndarray, min_air_steps: int, lead_leg: np.ndarray,
                       awaiting: np.ndarray) -> np.ndarray:
     """(N,) +1 where an agent ``awaiting`` its first step has kept only its preferred foot off the ground for
-    ``min_air_steps`` control steps, -1 where the other foot or both got there first, 0 elsewhere.
-
-    ``air_steps``: (N, 2) control steps each foot (left, right) has been off the ground without a break, this
-    step included; ``lead_leg`` (N,): +1 left, -1 right. A foot reaches the count once per flight (the step on
-    which it equals ``min_air_steps``), so brief lift-offs (the feet chatter under the exploration noise) do not
-    count as steps."""
-    stepped = np.asarray(air_steps) == min_air_steps
-    preferred = np.where(np.asarray(lead_leg) > 0, 0, 1)
-    rows = np.arange(len(stepped))
-    only_preferred = stepped[rows, preferred] & ~stepped[rows, 1 - preferred]
-    event = np.where(only_preferred, 1.0, -1.0) * stepped.any(axis=1)
-    return np.where(np.asarray(awaiting, bool), event, 0.0)
+    ``min_air_steps`` control steps, -1 where the other foot or both got there first, 0 elsewhere
+    (:func:`first_step_leg` for the arguments; ``lead_leg`` (N,): +1 left, -1 right)."""
+    stepped = (np.asarray(air_steps) == min_air_steps).any(axis=1) & np.asarray(awaiting, bool)
+    leg = first_step_leg(air_steps, min_air_steps, awaiting)
+    return np.where(stepped, np.where(leg == np.sign(lead_leg), 1.0, -1.0), 0.0)
 
 
 def imitation_column(r_imit: np.ndarray) -> np.ndarray:

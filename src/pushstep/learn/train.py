@@ -351,9 +351,13 @@ class Trainer:
         self.ppo.reward_weights = torch.tensor(weights, dtype=torch.float32)
         adv, ret = self.ppo.advantages(rew_t, values, torch.from_numpy(ro.fell), torch.from_numpy(ro.cut), at_timeout)
         smooth_pool = self._smoothness_samples(ro)
+        first_steps = None
+        if cfg.ppo.first_step_bc_weight > 0 and ro.first_step_frames is not None:
+            first_steps = torch.from_numpy(np.flatnonzero(ro.first_step_frames.reshape(-1)))
         stats = self.ppo.update(PPOBatch(obs=flat_obs, actions=act_t, logp=logp, advantages=adv.reshape(steps * n, -1),
                                          returns=ret.reshape(steps * n, -1), actor_input=actor_input,
-                                         critic_input=critic_input, env_stride=n, interior=smooth_pool))
+                                         critic_input=critic_input, env_stride=n, interior=smooth_pool,
+                                         first_steps=first_steps))
         if smooth_pool is not None:
             stats["smoothness_pool_fraction"] = len(smooth_pool) / (steps * n)
         disc_stats = self._update_disc(fake_t)
@@ -374,6 +378,8 @@ class Trainer:
         out.update({"reward/total": float((raw_mean * np.asarray(weights, np.float32)).sum()),
                     "episode/fall_rate_per_step": float(ro.fell.mean()),
                     "episode/turned_out_per_step": ro.turned / ro.fell.size,
+                    "episode/lead_first_steps": float(ro.first_steps),
+                    "episode/lead_leg_relabelled": float(ro.relabelled),
                     "episode/unstable_resets": float(ro.unstable_resets), "curriculum/force_max_N": ro.force_max,
                     "curriculum/angle_fall_rate_max": float(np.max(fall_rate)),
                     "curriculum/angle_fall_rate_mean": float(np.mean(fall_rate)),

@@ -119,6 +119,8 @@ class TrainConfig:
                     math.isfinite(w) and w >= 0 for w in self.reward_weights_warmup):
                 raise ValueError(f"reward_weights_warmup must be {len(self.reward_weights)} finite weights >= 0, "
                                  f"got {self.reward_weights_warmup!r}")
+        if self.ppo.first_step_bc_weight > 0 and not self.env.lead_leg_hindsight:
+            raise ValueError("ppo.first_step_bc_weight needs env.lead_leg_hindsight (the collector marks the steps)")
         if not (isinstance(self.reward_weights_warmup_samples, int) and self.reward_weights_warmup_samples >= 0):
             raise ValueError(f"reward_weights_warmup_samples must be an integer >= 0, "
                              f"got {self.reward_weights_warmup_samples!r}")
