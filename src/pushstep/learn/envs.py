@@ -162,8 +162,9 @@ class EnvConfig:
     observed leg alone stayed unused. 0 = off."""
     lead_step_air_s: float = 0.1
     """How long a foot must stay off the ground to count as a step for ``lead_step_reward`` and
-    ``lead_leg_hindsight`` (rounded to control steps, at least one). Session 29: counting every lift-off, the exploration noise's chatter decided the event
-    (sampled actions lifted a foot 0.17 s after the onset at every force, with either leg as often)."""
+    ``lead_leg_hindsight`` (rounded to control steps, at least one). Session 29: counting every lift-off, the
+    exploration noise's chatter decided the event (sampled actions lifted a foot 0.17 s after the onset at every
+    force, with either leg as often)."""
     lead_step_sector_deg: float = 15.0
     """Half-width of the sectors around straight in front and straight behind where ``lead_step_reward`` and
     ``lead_leg_hindsight`` apply; pushed further off the sagittal line, the push itself decides which leg steps."""
@@ -301,8 +302,8 @@ class PushRecoveryEnv:
         self.lead_leg = np.ones(self.n)
         """(N,) preferred stepping leg of each agent's episode, +1 left, -1 right (``observe_lead_leg``)."""
         self.lead_step_phase = np.full(self.n, LEAD_STEP_DONE, dtype=np.int8)
-        """(N,) where each agent stands in its episode's first step (``lead_step_reward``, ``lead_leg_hindsight``): before the push's
-        onset, awaiting the first step after a push on the sagittal line, or done."""
+        """(N,) where each agent stands in its episode's first step (``lead_step_reward``, ``lead_leg_hindsight``):
+        before the push's onset, awaiting the first step after a push on the sagittal line, or done."""
         self.air_steps = np.zeros((self.n, 2), dtype=np.int32)
         """(N, 2) control steps each foot has been off the ground without a break (``lead_step_reward``,
         ``lead_leg_hindsight``)."""
