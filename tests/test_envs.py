@@ -436,3 +436,21 @@ def test_a_first_step_with_the_other_leg_becomes_the_preferred_leg_in_hindsight(
         np.testing.assert_array_equal(obs[:, env.lead_leg_column], [-1.0, -1.0, 1.0])
     finally:
         env.close()
+
+
+def test_capture_penalty_lowers_the_balance_column_only_once_a_held_stance_is_pushed_past_its_support():
+    from pushstep.learn.rewards import RewardConfig
+
+    pushes = {"angle": np.zeros(2), "force": np.array([0.0, 250.0]), "duration": np.ones(2),
+              "onset": np.full(2, 0.2), "wall": np.zeros(2, bool)}
+    columns = []
+    for weight in (0.0, 1.0):
+        env = PushRecoveryEnv(EnvConfig(n_envs=2, n_scenes=1, episode_s=2.0,
+                                        rewards=RewardConfig(capture_weight=weight)), seed=0, auto_reset=False)
+        env.reset(pushes, noise=False)
+        columns.append(np.array([env.step(np.zeros((2, env.act_dim)))[1][:, 0] for _ in range(30)]))
+        env.close()
+    lost = columns[0] - columns[1]  # the same physics: the penalty is all the difference
+    assert np.all(lost >= -1e-6)
+    assert np.allclose(lost[:, 0], 0.0, atol=1e-6)  # never pushed: the XCoM stays over the feet
+    assert np.allclose(lost[:6, 1], 0.0, atol=1e-6) and lost[:, 1].max() > 0.05  # before the onset none

@@ -87,3 +87,29 @@ def test_slip_is_split_by_where_in_a_stance_it_happened():
     np.testing.assert_allclose([split["landing"][0], split["lifting"][0], split["standing"][0]], [0.05, 0.0, 0.0])
     with pytest.raises(ValueError, match="one more step"):
         slip_by_stance_phase(slip, contact[:-1])
+
+
+def test_distance_outside_hull_is_zero_inside_and_euclidean_outside_a_two_foot_support():
+    from pushstep.physics.measures import distance_outside_hull
+    rng = np.random.default_rng(3)
+    # two 0.24 x 0.1 m soles 0.2 m apart, their corners in random order
+    left = np.array([[-0.12, 0.05], [0.12, 0.05], [0.12, 0.15], [-0.12, 0.15]])
+    right = left - [0.0, 0.2]
+    corners = np.concatenate([left, right])[rng.permutation(8)]
+    probes = np.array([[0.0, 0.0], [0.11, -0.14], [0.3, 0.0], [0.0, 0.4], [0.22, 0.25], [-0.12, 0.0]])
+    expected = [0.0, 0.0, 0.18, 0.25, np.hypot(0.1, 0.1), 0.0]
+    got = distance_outside_hull(probes, np.broadcast_to(corners, (6, 8, 2)), np.ones((6, 8), bool))
+    np.testing.assert_allclose(got, expected, atol=1e-9)
+
+
+def test_distance_outside_hull_uses_only_the_masked_points():
+    from pushstep.physics.measures import distance_outside_hull
+    left = np.array([[-0.12, 0.05], [0.12, 0.05], [0.12, 0.15], [-0.12, 0.15]])
+    corners = np.concatenate([left, left - [0.0, 0.2]])[None].repeat(3, axis=0)
+    mask = np.zeros((3, 8), bool)
+    mask[0, :4] = True        # left foot alone: the midpoint between the feet is 0.05 m off it
+    mask[1, 0] = True         # a single point: plain distance
+    mask[2, [0, 1]] = True    # a segment: distance to the segment
+    got = distance_outside_hull(np.array([[0.0, 0.0], [0.0, 0.05], [0.0, 0.0]]), corners, mask)
+    np.testing.assert_allclose(got, [0.05, 0.12, 0.05], atol=1e-9)
+    assert distance_outside_hull(np.zeros((1, 2)), corners[:1], np.zeros((1, 8), bool))[0] == np.inf

@@ -164,3 +164,24 @@ def test_first_step_leg_names_the_foot_that_stepped_alone():
     awaiting = np.array([True, True, True, True, True])
     np.testing.assert_array_equal(first_step_leg(air, 3, awaiting), [1, -1, 0, 0, 0])
     np.testing.assert_array_equal(first_step_leg(air, 3, np.zeros(5, bool)), [0, 0, 0, 0, 0])
+
+
+def test_capture_penalty_grows_with_the_capture_point_outside_a_double_stance_and_stops_when_a_foot_lifts():
+    cfg = R.RewardConfig(capture_weight=2.0, capture_cap_m=0.5)
+    sole = np.array([[-0.12, 0.05, 0.0], [0.12, 0.05, 0.0], [0.12, 0.15, 0.0], [-0.12, 0.15, 0.0]])
+    corners = np.broadcast_to(np.stack([sole, sole - [0.0, 0.2, 0.0]]), (4, 2, 4, 3))
+    omega0 = np.sqrt(R.GRAVITY / 0.93)
+    com = np.tile([0.0, 0.0, 0.93], (4, 1))
+    # still over the feet; moving forward so the XCoM is 0.2 m beyond the toes; as fast with the swing foot up;
+    # so fast the XCoM is 2 m beyond them (capped)
+    velocity = np.array([[0.0, 0.0, 0.0], [0.32 * omega0, 0.0, 0.0], [0.32 * omega0, 0.0, 0.0], [2.12 * omega0, 0, 0]])
+    contact = np.array([[True, True], [True, True], [True, False], [True, True]])
+    got = R.capture_penalty(com, velocity, corners, contact, cfg)
+    np.testing.assert_allclose(got, [0.0, 2.0 * 0.2, 0.0, 2.0 * 0.5], atol=1e-9)
+    assert np.all(R.capture_penalty(com, velocity, corners, contact) == 0.0)  # off by default
+
+
+@pytest.mark.parametrize("field, value", [("capture_weight", -1.0), ("capture_cap_m", 0.0)])
+def test_capture_penalty_constants_are_checked(field, value):
+    with pytest.raises(ValueError, match=field):
+        R.RewardConfig(**{field: value})

@@ -591,6 +591,8 @@ class PushRecoveryEnv:
         bos = R.support_centre(s["sole_centres"], s["foot_contact"])
         balance = R.r_balance(s["com"], R.com_target(bos, self.rest_height), s["cop"], R.cop_target(
             s["com"], self.mass * s["com_vel"], s["ang_mom"], s["fz"], self.mass, rc), s["cop_valid"])
+        if rc.capture_weight > 0:
+            balance = balance - R.capture_penalty(s["com"], s["com_vel"], s["sole_corners"], s["foot_contact"], rc)
         sliding = foot_sliding_increment(self.prev_feet, s["foot_pos"], self.prev_contact, s["foot_contact"])
         internal = R.internal_kinetic_energy(s["kinetic_energy"], self.mass, s["com_vel"])
         # self.state is the state this step started from (for agents reset last step: their fresh start)

@@ -20,7 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pushstep.physics.measures import GRAVITY, support_centre, wrap_angle  # noqa: F401 (support_centre re-exported)
+from pushstep.physics.measures import (GRAVITY, distance_outside_hull, extrapolated_com,  # noqa: F401
+                                       support_centre, wrap_angle)  # (support_centre re-exported)
 
 WEIGHTS = (0.6, 0.2, 0.2)
 """Eq. 1: w_i (imitation), w_g (balance), w_q (quality)."""
@@ -55,12 +56,24 @@ class RewardConfig:
     quarter of its gain. 0 = off."""
     discount: float = 0.97
     """The discount of the shaping; it must be the learner's (``ppo.gamma``) for the shaping to be potential-based."""
+    capture_weight: float = 0.0
+    """Per metre: r_balance loses this times the distance (capped at ``capture_cap_m``) by which the capture
+    point (Hof's XCoM) lies outside the convex hull of both soles while both feet are on the ground
+    (:func:`capture_penalty`). Why: after a push from in front or behind the 3 h policies lift a foot 0.27-0.68 s
+    after the capture point has left their support, when it is 33-88 cm outside it, and fall; the shipped
+    policy lifts one 0.13-0.20 s after, 8-15 cm out (session 31, seed 41, 60-195 N). Eq. 2 does not see that the
+    stance can no longer hold; the penalty does, and stops once a foot leaves the ground. 0 = off."""
+    capture_cap_m: float = 1.0
+    """Distance at which :func:`capture_penalty` stops growing, metres."""
     quality_shares: tuple[float, float, float] = (1 / 3, 1 / 3, 1 / 3)
     """Shares of r_foot, r_heading and r_effort in r_quality (non-negative, summing to 1): r_quality is their
     weighted mean, so w_q of Eq. 1 is what it was. Equal shares = the plain mean."""
 
     def __post_init__(self) -> None:
         shares = np.asarray(self.quality_shares, dtype=float)
+        if not (self.capture_weight >= 0 and self.capture_cap_m > 0):
+            raise ValueError(f"capture_weight must be >= 0 and capture_cap_m > 0, got {self.capture_weight!r} "
+                             f"and {self.capture_cap_m!r}")
         if shares.shape != (len(QUALITY_TERMS),) or not np.all(np.isfinite(shares)) or np.any(shares < 0) \
                 or abs(shares.sum() - 1.0) > 1e-6:
             raise ValueError(f"quality_shares: need {len(QUALITY_TERMS)} non-negative shares summing to 1, "
@@ -89,6 +102,19 @@ def r_balance(com: np.ndarray, com_goal: np.ndarray, cop: np.ndarray, cop_goal: 
     com_term = np.exp(-np.linalg.norm(com - com_goal, axis=1))
     cop_term = np.exp(-np.linalg.norm(cop[:, :2] - cop_goal, axis=1))
     return com_term + np.where(cop_valid, cop_term, 0.0)
+
+
+def capture_penalty(com: np.ndarray, com_velocity: np.ndarray, sole_corners: np.ndarray, foot_contact: np.ndarray,
+                    cfg: RewardConfig = RewardConfig()) -> np.ndarray:
+    """(N,) ``capture_weight`` min(d, ``capture_cap_m``) where both feet touch the ground, 0 elsewhere: d is the
+    horizontal distance of the XCoM = CoM + v / sqrt(g / 0.93 m) (CoM (N, 3), its velocity (N, 3)) outside the
+    convex hull of the sole corners (N, 2 feet, 4, >= 2), 0 inside. A stance whose capture point is outside its
+    support cannot stop the body without a step (linear inverted pendulum)."""
+    xcom = extrapolated_com(com, com_velocity)
+    corners = np.asarray(sole_corners)[..., :2].reshape(len(xcom), -1, 2)
+    both_down = np.asarray(foot_contact, bool).all(axis=1)
+    outside = distance_outside_hull(xcom, corners, np.ones(corners.shape[:2], bool))
+    return np.where(both_down, cfg.capture_weight * np.minimum(outside, cfg.capture_cap_m), 0.0)
 
 
 def internal_kinetic_energy(kinetic_energy: np.ndarray, mass: np.ndarray | float, com_velocity: np.ndarray) -> np.ndarray:

@@ -204,6 +204,41 @@ def extrapolated_com(com: np.ndarray, com_velocity: np.ndarray, leg_length: floa
     return com[:, :2] + com_velocity[:, :2] / omega0
 
 
+def distance_outside_hull(point: np.ndarray, points: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(N,) horizontal distance from ``point`` (N, 2) to the convex hull of the masked ``points`` (N, K, 2),
+    ``mask`` (N, K); 0 inside (boundary included), ``inf`` where no point is masked. Vectorised without Qhull:
+    a pair of points is a hull edge when every masked point lies on one side of its line, the point lies outside
+    when it is beyond one such edge, and its distance is then the least over the pairs of the distance to their
+    segment (exact for a convex polygon, a segment or a single point)."""
+    point, points, mask = np.asarray(point, float), np.asarray(points, float), np.asarray(mask, bool)
+    n, k = mask.shape
+    i, j = np.triu_indices(k, 1)
+    start, edge = points[:, i], points[:, j] - points[:, i]  # (N, P, 2)
+    pair_ok = mask[:, i] & mask[:, j]
+    length2 = np.sum(edge ** 2, axis=-1)
+    along = np.clip(np.einsum("npd,npd->np", point[:, None] - start, edge) / np.maximum(length2, 1e-18), 0.0, 1.0)
+    to_segment = np.linalg.norm(point[:, None] - (start + along[..., None] * edge), axis=-1)
+    to_point = np.linalg.norm(point[:, None] - points, axis=-1)
+    nearest = np.minimum(np.min(np.where(pair_ok, to_segment, np.inf), axis=1),
+                         np.min(np.where(mask, to_point, np.inf), axis=1))
+
+    def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+    scale = np.sqrt(np.maximum(length2, 1e-18))
+    side_of_points = cross(points[:, None, :, :] - start[:, :, None, :], edge[:, :, None, :]) / scale[..., None]
+    tol = 1e-9
+    above = np.all((side_of_points >= -tol) | ~mask[:, None, :], axis=2)
+    below = np.all((side_of_points <= tol) | ~mask[:, None, :], axis=2)
+    spread = np.any((np.abs(side_of_points) > tol) & mask[:, None, :], axis=2)  # not all on the line
+    hull_edge = pair_ok & (above ^ below) & spread & (length2 > 1e-18)
+    side_of_point = cross(point[:, None] - start, edge) / scale
+    beyond = np.where(above, side_of_point < -tol, side_of_point > tol)
+    flat = ~np.any(hull_edge, axis=1)  # fewer than three points off one line: no interior
+    outside = np.any(hull_edge & beyond, axis=1) | (flat & (nearest > tol))
+    return np.where(outside, nearest, 0.0)
+
+
 def body_velocities(cvel: np.ndarray, xipos: np.ndarray, subtree_root_com: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World angular and CoM linear velocities of bodies from MuJoCo's com-based ``cvel`` (..., 6),
     whose linear part is the velocity of the point at the tree root's subtree CoM."""
