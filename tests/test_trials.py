@@ -17,3 +17,11 @@ def test_a_push_behind_the_spine_turns_the_body_only_when_it_has_a_sideways_part
     assert np.all(res.heading_peak_deg >= res.heading_dev_deg - 1e-9)
     assert res.heading_peak_deg[1] > 0.5 and res.heading_peak_deg[2] > 0.5
     assert res.heading_peak_deg[0] < 0.25 * min(res.heading_peak_deg[1], res.heading_peak_deg[2])
+
+
+def test_a_held_stance_pushed_hard_lets_the_capture_point_leave_it_and_a_light_push_does_not():
+    # PD hold never steps: 250 N from behind carries the XCoM past the toes while both feet stay down (or the body
+    # topples), 20 N keeps it over the feet
+    res = run_trials(hold, np.zeros(2), np.array([20.0, 250.0]), np.full(2, 1.0), onset_s=0.3, seconds=1.5, seed=0)
+    assert res.capture_out_cm[0] == 0.0 and np.isnan(res.first_lift_off_s[0])
+    assert res.capture_out_cm[1] > 5.0

@@ -130,6 +130,12 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
                                     for x in np.unique(res.force_N)},
         "crossover_steps_by_force": {f"{x:g}": float(res.crossover_steps[res.force_N == x].mean())
                                      for x in np.unique(res.force_N)},
+        # how long a double stance held on after the onset: the XCoM's farthest outside it before the first
+        # lift-off (the shipped policy 8-15 cm straight in front, the 3 h ones 33-50 cm), and when that came
+        "capture_out_cm_by_force": {f"{x:g}": float(res.capture_out_cm[res.force_N == x].mean())
+                                    for x in np.unique(res.force_N)},
+        "first_lift_off_s_by_force": {f"{x:g}": _median_or_none(res.first_lift_off_s[res.force_N == x])
+                                      for x in np.unique(res.force_N)},
         "unstable_resets": int(res.unstable_resets + bisection_unstable),  # > 0: some results are invalid
         # the Table-1 measures over the recovered trials only: a fall ends a trial turned and slid by the fall
         "heading_dev_deg_recovered": float(res.heading_dev_deg[res.success].mean()) if res.success.any() else None,
@@ -183,6 +189,12 @@ def quiet_stance(policy, env_config: EnvConfig, seed: int, seconds: float = 6.0,
 
 def _mean_or_none(values: np.ndarray) -> float | None:
     return float(values.mean()) if len(values) else None
+
+
+def _median_or_none(values: np.ndarray) -> float | None:
+    """Median of the finite values (NaN marks none), None where there is none."""
+    finite = values[np.isfinite(values)]
+    return float(np.median(finite)) if len(finite) else None
 
 
 def _reference_com(angle_deg: float = 0.0, duration_s: float = 1.0) -> list[tuple[float, np.ndarray, np.ndarray]]:

@@ -12,7 +12,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pushstep.learn.envs import EnvConfig, PushRecoveryEnv
-from pushstep.physics.measures import feet_crossed, foot_slip_per_foot, slip_by_stance_phase
+from pushstep.physics.measures import (distance_outside_hull, extrapolated_com, feet_crossed, foot_slip_per_foot,
+                                       slip_by_stance_phase)
 
 Policy = Callable[[np.ndarray], np.ndarray]
 
@@ -54,6 +55,13 @@ class TrialResults:
     """(N,) times a foot left the ground before the end or the fall (steps, and foot shuffles)."""
     crossover_steps: np.ndarray
     """(N,) foot landings (before the end or the fall) that left the feet crossed across the body's heading."""
+    first_lift_off_s: np.ndarray | None = None
+    """(N,) seconds from the push's onset to the first foot leaving the ground after it (NaN: none before the end
+    or the fall)."""
+    capture_out_cm: np.ndarray | None = None
+    """(N,) the farthest the capture point (XCoM) got outside the hull of both soles while both feet were down,
+    from the onset to that first lift-off (or the end or the fall): how long a stance held on before it stepped
+    (:func:`~pushstep.physics.measures.distance_outside_hull`)."""
     unstable_resets: int = 0
     """Times the solver went unstable and MuJoCo reset a scene (its trials are then invalid; should be 0)."""
 
@@ -97,6 +105,8 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
         corners = env.state["sole_corners"].copy()
         energy = np.zeros(n)
         com, vel = np.zeros((steps, n, 3)), np.zeros((steps, n, 3))
+        first_lift = np.full(n, np.nan)
+        capture_out = np.zeros(n)
         for t in range(steps):
             actions = np.asarray(policy(obs), dtype=float)
             actions[~alive] = 0.0  # a fallen agent holds the neutral stance instead of flailing
@@ -112,6 +122,15 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
             contacts[t + 1] = np.where(live, now, contacts[t])  # held from the fall on: no lift-off at the fall
             corners = corners_now.copy()
             lift_offs += np.sum(contact & ~now, axis=1) * alive
+            after_onset = (t + 1) / cfg.control_hz > onset_s
+            if after_onset:
+                lifted = np.any(contact & ~now, axis=1) & alive & ~fallen & np.isnan(first_lift)
+                first_lift[lifted] = (t + 1) / cfg.control_hz - onset_s
+                standing = alive & ~fallen & now.all(axis=1) & np.isnan(first_lift)
+                if standing.any():
+                    out = distance_outside_hull(extrapolated_com(env.state["com"], env.state["com_vel"]),
+                                                corners_now[..., :2].reshape(n, 8, 2), np.ones((n, 8), bool))
+                    capture_out = np.where(standing, np.maximum(capture_out, out), capture_out)
             landed = np.any(now & ~contact, axis=1)
             crossed = feet_crossed(env.state["sole_centres"], env.state["heading"])
             crossover_steps += landed & crossed & alive
@@ -132,4 +151,4 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
     return TrialResults(np.asarray(angles, float), np.asarray(forces, float), np.asarray(durations, float), alive,
                         np.rad2deg(heading), np.rad2deg(heading_peak), 100.0 * sliding, 100.0 * slip.sum(axis=(0, 2)),
                         100.0 * phases["landing"], 100.0 * phases["lifting"], energy, com, vel, fall_step, lift_offs,
-                        crossover_steps, unstable)
+                        crossover_steps, first_lift, 100.0 * capture_out, unstable)
