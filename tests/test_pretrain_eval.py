@@ -50,6 +50,9 @@ def test_evaluate_keys_and_ranges(policy):
     assert np.isclose(np.mean(list(result["success_by_angle"].values())), result["success_rate"])
     crossings = result["crossover_steps_by_force"]
     assert set(crossings) == {"30", "400"} and all(0 <= v <= result["foot_lift_offs_by_force"][k] for k, v in crossings.items())
+    assert set(result["capture_out_cm_by_force"]) == set(result["first_lift_off_s_by_force"]) == {"30", "400"}
+    assert all(np.isfinite(v) and v >= 0.0 for v in result["capture_out_cm_by_force"].values())
+    assert all(v is None or v > 0 for v in result["first_lift_off_s_by_force"].values())  # after the onset
     json.dumps(result)
 
 
