@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pushstep.physics.measures import (GRAVITY, distance_outside_hull, extrapolated_com,  # noqa: F401
-                                       support_centre, wrap_angle)  # (support_centre re-exported)
+from pushstep.physics.measures import GRAVITY, distance_outside_hull, extrapolated_com, wrap_angle
+from pushstep.physics.measures import support_centre  # noqa: F401 (re-exported)
 
 WEIGHTS = (0.6, 0.2, 0.2)
 """Eq. 1: w_i (imitation), w_g (balance), w_q (quality)."""

@@ -122,8 +122,7 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
             contacts[t + 1] = np.where(live, now, contacts[t])  # held from the fall on: no lift-off at the fall
             corners = corners_now.copy()
             lift_offs += np.sum(contact & ~now, axis=1) * alive
-            after_onset = (t + 1) / cfg.control_hz > onset_s
-            if after_onset:
+            if (t + 1) / cfg.control_hz > onset_s:
                 lifted = np.any(contact & ~now, axis=1) & alive & ~fallen & np.isnan(first_lift)
                 first_lift[lifted] = (t + 1) / cfg.control_hz - onset_s
                 standing = alive & ~fallen & now.all(axis=1) & np.isnan(first_lift)
@@ -151,4 +150,5 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
     return TrialResults(np.asarray(angles, float), np.asarray(forces, float), np.asarray(durations, float), alive,
                         np.rad2deg(heading), np.rad2deg(heading_peak), 100.0 * sliding, 100.0 * slip.sum(axis=(0, 2)),
                         100.0 * phases["landing"], 100.0 * phases["lifting"], energy, com, vel, fall_step, lift_offs,
-                        crossover_steps, first_lift, 100.0 * capture_out, unstable)
+                        crossover_steps, first_lift_off_s=first_lift, capture_out_cm=100.0 * capture_out,
+                        unstable_resets=unstable)

@@ -211,8 +211,7 @@ def distance_outside_hull(point: np.ndarray, points: np.ndarray, mask: np.ndarra
     when it is beyond one such edge, and its distance is then the least over the pairs of the distance to their
     segment (exact for a convex polygon, a segment or a single point)."""
     point, points, mask = np.asarray(point, float), np.asarray(points, float), np.asarray(mask, bool)
-    n, k = mask.shape
-    i, j = np.triu_indices(k, 1)
+    i, j = np.triu_indices(mask.shape[1], 1)
     start, edge = points[:, i], points[:, j] - points[:, i]  # (N, P, 2)
     pair_ok = mask[:, i] & mask[:, j]
     length2 = np.sum(edge ** 2, axis=-1)
@@ -231,7 +230,7 @@ def distance_outside_hull(point: np.ndarray, points: np.ndarray, mask: np.ndarra
     above = np.all((side_of_points >= -tol) | ~mask[:, None, :], axis=2)
     below = np.all((side_of_points <= tol) | ~mask[:, None, :], axis=2)
     spread = np.any((np.abs(side_of_points) > tol) & mask[:, None, :], axis=2)  # not all on the line
-    hull_edge = pair_ok & (above ^ below) & spread & (length2 > 1e-18)
+    hull_edge = pair_ok & (above | below) & spread & (length2 > 1e-18)
     side_of_point = cross(point[:, None] - start, edge) / scale
     beyond = np.where(above, side_of_point < -tol, side_of_point > tol)
     flat = ~np.any(hull_edge, axis=1)  # fewer than three points off one line: no interior
