@@ -1,3 +1,6 @@
+"""Table-1 success at one direction (seeds 41, 43; 60 / 105 / 150 / 195 N, 4 trials each) with the policy's own
+exploration noise added to its mean action in a window of control steps (the onset is step 30).
+python diag_window.py POLICY [ANGLE [CONDITION ...]]: all conditions below unless some are named."""
 import sys, numpy as np, torch
 torch.set_num_threads(1)
 from pushstep.experiments.pretrain_eval import load_policy
@@ -17,6 +20,8 @@ def make(window, scale=1.0):
 forces = np.repeat([60., 105., 150., 195.], 4)
 conds = {"det": ((0, 0), 1), "stoch": ((0, 999), 1), "noise_onset_0.5s": ((30, 45), 1), "noise_before_onset": ((0, 30), 1),
          "noise_after_0.5s": ((45, 999), 1), "stoch_x0.3": ((0, 999), 0.3)}
+if len(sys.argv) > 3:
+    conds = {name: conds[name] for name in sys.argv[3:]}
 for name, (w, sc) in conds.items():
     out = []
     for seed in (41, 43):
