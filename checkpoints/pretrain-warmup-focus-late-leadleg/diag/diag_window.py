@@ -21,6 +21,9 @@ forces = np.repeat([60., 105., 150., 195.], 4)
 conds = {"det": ((0, 0), 1), "stoch": ((0, 999), 1), "noise_onset_0.5s": ((30, 45), 1), "noise_before_onset": ((0, 30), 1),
          "noise_after_0.5s": ((45, 999), 1), "stoch_x0.3": ((0, 999), 0.3)}
 if len(sys.argv) > 3:
+    unknown = [name for name in sys.argv[3:] if name not in conds]
+    if unknown:
+        sys.exit(f"unknown condition(s) {unknown}; choose from {list(conds)}")
     conds = {name: conds[name] for name in sys.argv[3:]}
 for name, (w, sc) in conds.items():
     out = []
