@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pushstep.physics.measures import feet_crossed, foot_sliding_increment, foot_slip_increment, slip_by_stance_phase
+from pushstep.physics.measures import (feet_crossed, foot_sliding_increment, foot_slip_increment, slip_by_stance_phase,
+                                       step_onsets)
 
 
 def _stance(heading: np.ndarray, left_offset: float, along: float = 0.0) -> np.ndarray:
@@ -113,3 +114,21 @@ def test_distance_outside_hull_uses_only_the_masked_points():
     got = distance_outside_hull(np.array([[0.0, 0.0], [0.0, 0.05], [0.0, 0.0]]), corners, mask)
     np.testing.assert_allclose(got, [0.05, 0.12, 0.05], atol=1e-9)
     assert distance_outside_hull(np.zeros((1, 2)), corners[:1], np.zeros((1, 8), bool))[0] == np.inf
+
+
+def test_a_step_is_a_lift_off_that_stays_up_and_a_flicker_is_not():
+    frames = 12
+    contact = np.ones((frames, 4, 2), bool)
+    contact[3, 0, 1] = False                 # agent 0: a one-frame flicker of the right foot at 3 ...
+    contact[6:10, 0, 0] = False              # ... then the left foot up for 4 frames from 6: its step
+    contact[2:5, 1, 1] = False               # agent 1: right foot up 3 frames from 2: a step, but before `after`
+    contact[8:10, 2, 0] = False              # agent 2: up 2 frames, too short
+    contact[10:, 3, 1] = False               # agent 3: up at 10, but the trial ends before its air time shows
+    np.testing.assert_array_equal(step_onsets(contact, after=2, min_air=3), [6, -1, -1, -1])
+    np.testing.assert_array_equal(step_onsets(contact, after=1, min_air=3), [6, 2, -1, -1])
+    np.testing.assert_array_equal(step_onsets(contact, after=2, min_air=1), [3, -1, 8, 10])
+
+
+def test_step_onsets_rejects_a_zero_air_time():
+    with pytest.raises(ValueError, match="min_air"):
+        step_onsets(np.ones((4, 1, 2), bool), after=0, min_air=0)

@@ -53,6 +53,9 @@ def test_evaluate_keys_and_ranges(policy):
     assert set(result["capture_out_cm_by_force"]) == set(result["first_lift_off_s_by_force"]) == {"30", "400"}
     assert all(np.isfinite(v) and v >= 0.0 for v in result["capture_out_cm_by_force"].values())
     assert all(v is None or v > 0 for v in result["first_lift_off_s_by_force"].values())  # after the onset
+    assert set(result["first_step_s_by_force"]) == set(result["capture_out_step_cm_by_force"]) == {"30", "400"}
+    assert set(result["first_step_s_by_angle"]) == {"0", "180"}
+    assert all(v is None or v > 0 for v in result["first_step_s_by_force"].values())
     json.dumps(result)
 
 

@@ -25,3 +25,7 @@ def test_a_held_stance_pushed_hard_lets_the_capture_point_leave_it_and_a_light_p
     res = run_trials(hold, np.zeros(2), np.array([20.0, 250.0]), np.full(2, 1.0), onset_s=0.3, seconds=1.5, seed=0)
     assert res.capture_out_cm[0] == 0.0 and np.isnan(res.first_lift_off_s[0])
     assert res.capture_out_cm[1] > 5.0
+    # a step is a lift-off that stays up: never before the first lift-off, and the stance it ends held at least as
+    # long (the toppling 250 N body's feet leave the ground as it tips: that counts as its step)
+    assert np.isnan(res.first_step_s[0]) and res.capture_out_step_cm[0] == 0.0
+    assert res.first_step_s[1] >= res.first_lift_off_s[1] and res.capture_out_step_cm[1] >= res.capture_out_cm[1]

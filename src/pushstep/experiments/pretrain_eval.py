@@ -136,6 +136,14 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
                                     for x in np.unique(res.force_N)},
         "first_lift_off_s_by_force": {f"{x:g}": _median_or_none(res.first_lift_off_s[res.force_N == x])
                                       for x in np.unique(res.force_N)},
+        # the same with a step (a foot up for 0.1 s) in place of any lift-off: a rolling sole's contact flicker
+        # counts as a lift-off, so straight behind the 3 h policies' first lift-off came on time, their step not
+        "capture_out_step_cm_by_force": {f"{x:g}": float(res.capture_out_step_cm[res.force_N == x].mean())
+                                         for x in np.unique(res.force_N)},
+        "first_step_s_by_force": {f"{x:g}": _median_or_none(res.first_step_s[res.force_N == x])
+                                  for x in np.unique(res.force_N)},
+        "first_step_s_by_angle": {f"{a:g}": _median_or_none(res.first_step_s[res.angle_deg == a])
+                                  for a in np.unique(res.angle_deg)},
         "unstable_resets": int(res.unstable_resets + bisection_unstable),  # > 0: some results are invalid
         # the Table-1 measures over the recovered trials only: a fall ends a trial turned and slid by the fall
         "heading_dev_deg_recovered": float(res.heading_dev_deg[res.success].mean()) if res.success.any() else None,

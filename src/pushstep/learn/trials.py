@@ -13,9 +13,11 @@ import numpy as np
 
 from pushstep.learn.envs import EnvConfig, PushRecoveryEnv
 from pushstep.physics.measures import (distance_outside_hull, extrapolated_com, feet_crossed, foot_slip_per_foot,
-                                       slip_by_stance_phase)
+                                       slip_by_stance_phase, step_onsets)
 
 Policy = Callable[[np.ndarray], np.ndarray]
+STEP_AIR_FRAMES = 3
+"""A step is a foot off the ground for at least this many control frames (0.1 s at 30 Hz)."""
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,12 @@ class TrialResults:
     """(N,) the farthest the capture point (XCoM) got outside the hull of both soles while both feet were down,
     from the onset to that first lift-off (or the end or the fall): how long a stance held on before it stepped
     (:func:`~pushstep.physics.measures.distance_outside_hull`)."""
+    first_step_s: np.ndarray | None = None
+    """(N,) seconds from the push's onset to the first step after it: a foot leaving the ground and staying up
+    for ``STEP_AIR_FRAMES`` control frames (:func:`~pushstep.physics.measures.step_onsets`; NaN: none). Unlike
+    ``first_lift_off_s`` a contact flicker of a rolling sole does not count."""
+    capture_out_step_cm: np.ndarray | None = None
+    """(N,) ``capture_out_cm`` up to the first step instead of the first lift-off."""
     unstable_resets: int = 0
     """Times the solver went unstable and MuJoCo reset a scene (its trials are then invalid; should be 0)."""
 
@@ -107,6 +115,7 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
         com, vel = np.zeros((steps, n, 3)), np.zeros((steps, n, 3))
         first_lift = np.full(n, np.nan)
         capture_out = np.zeros(n)
+        stance_out = np.zeros((steps + 1, n))  # XCoM outside the two-foot stance, per contact frame after the onset
         for t in range(steps):
             actions = np.asarray(policy(obs), dtype=float)
             actions[~alive] = 0.0  # a fallen agent holds the neutral stance instead of flailing
@@ -125,10 +134,12 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
             if (t + 1) / cfg.control_hz > onset_s:
                 lifted = np.any(contact & ~now, axis=1) & alive & ~fallen & np.isnan(first_lift)
                 first_lift[lifted] = (t + 1) / cfg.control_hz - onset_s
-                standing = alive & ~fallen & now.all(axis=1) & np.isnan(first_lift)
-                if standing.any():
+                both_down = alive & ~fallen & now.all(axis=1)
+                if both_down.any():
                     out = distance_outside_hull(extrapolated_com(env.state["com"], env.state["com_vel"]),
                                                 corners_now[..., :2].reshape(n, 8, 2), np.ones((n, 8), bool))
+                    stance_out[t + 1] = np.where(both_down, out, 0.0)
+                    standing = both_down & np.isnan(first_lift)
                     capture_out = np.where(standing, np.maximum(capture_out, out), capture_out)
             landed = np.any(now & ~contact, axis=1)
             crossed = feet_crossed(env.state["sole_centres"], env.state["heading"])
@@ -147,8 +158,14 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
     finally:
         env.close()
     phases = slip_by_stance_phase(slip, contacts)
+    after = int(np.floor(onset_s * cfg.control_hz + 1e-9))  # the last contact frame at or before the onset
+    step_frame = step_onsets(contacts, after, min_air=STEP_AIR_FRAMES)
+    first_step = np.where(step_frame >= 0, step_frame / cfg.control_hz - onset_s, np.nan)
+    until_step = np.arange(steps + 1)[:, None] < np.where(step_frame >= 0, step_frame, steps + 1)[None, :]
+    capture_out_step = np.where(until_step, stance_out, 0.0).max(axis=0)
     return TrialResults(np.asarray(angles, float), np.asarray(forces, float), np.asarray(durations, float), alive,
                         np.rad2deg(heading), np.rad2deg(heading_peak), 100.0 * sliding, 100.0 * slip.sum(axis=(0, 2)),
                         100.0 * phases["landing"], 100.0 * phases["lifting"], energy, com, vel, fall_step, lift_offs,
                         crossover_steps, first_lift_off_s=first_lift, capture_out_cm=100.0 * capture_out,
+                        first_step_s=first_step, capture_out_step_cm=100.0 * capture_out_step,
                         unstable_resets=unstable)

@@ -191,6 +191,28 @@ def slip_by_stance_phase(slip: np.ndarray, contact: np.ndarray, window: int = 2)
             "standing": (slip * standing).sum(axis=(0, 2))}
 
 
+def step_onsets(contact: np.ndarray, after: int, min_air: int = 3) -> np.ndarray:
+    """(N,) index k of the first contact frame (``contact`` (K, N, 2), frame 0 the start) at which a foot left
+    the ground (down at k - 1, up at k) and then stayed up for ``min_air`` frames (k .. k + min_air - 1), with
+    k > ``after``; -1 where there is none. A lift-off shorter than ``min_air`` frames (a contact flicker as the
+    sole rolls, or a shuffle) is not a step. A lift-off too close to the end to show its air time is not one
+    either."""
+    contact = np.asarray(contact, bool)
+    if min_air < 1:
+        raise ValueError(f"min_air must be >= 1, got {min_air}")
+    frames = contact.shape[0]
+    lift = np.zeros(contact.shape, bool)
+    lift[1:] = contact[:-1] & ~contact[1:]
+    airborne = np.ones(contact.shape, bool)  # up for min_air frames from k on
+    for offset in range(min_air):
+        shifted = np.zeros(contact.shape, bool)
+        shifted[:frames - offset] = ~contact[offset:]
+        airborne &= shifted
+    step = (lift & airborne).any(axis=-1)  # (K, N)
+    step[:after + 1] = False
+    return np.where(step.any(axis=0), step.argmax(axis=0), -1)
+
+
 def feet_crossed(sole_centres: np.ndarray, heading: np.ndarray) -> np.ndarray:
     """(N,) the left sole centre lies right of the right sole centre, across the body's heading: a crossover
     stance. ``sole_centres`` (N, 2, 2) is (left, right) x (x, y); ``heading`` (N,) the pelvis yaw."""
