@@ -113,8 +113,6 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
         corners = env.state["sole_corners"].copy()
         energy = np.zeros(n)
         com, vel = np.zeros((steps, n, 3)), np.zeros((steps, n, 3))
-        first_lift = np.full(n, np.nan)
-        capture_out = np.zeros(n)
         stance_out = np.zeros((steps + 1, n))  # XCoM outside the two-foot stance, per contact frame after the onset
         for t in range(steps):
             actions = np.asarray(policy(obs), dtype=float)
@@ -131,16 +129,11 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
             contacts[t + 1] = np.where(live, now, contacts[t])  # held from the fall on: no lift-off at the fall
             corners = corners_now.copy()
             lift_offs += np.sum(contact & ~now, axis=1) * alive
-            if (t + 1) / cfg.control_hz > onset_s:
-                lifted = np.any(contact & ~now, axis=1) & alive & ~fallen & np.isnan(first_lift)
-                first_lift[lifted] = (t + 1) / cfg.control_hz - onset_s
-                both_down = alive & ~fallen & now.all(axis=1)
-                if both_down.any():
-                    out = distance_outside_hull(extrapolated_com(env.state["com"], env.state["com_vel"]),
-                                                corners_now[..., :2].reshape(n, 8, 2), np.ones((n, 8), bool))
-                    stance_out[t + 1] = np.where(both_down, out, 0.0)
-                    standing = both_down & np.isnan(first_lift)
-                    capture_out = np.where(standing, np.maximum(capture_out, out), capture_out)
+            both_down = alive & ~fallen & now.all(axis=1)
+            if (t + 1) / cfg.control_hz > onset_s and both_down.any():
+                out = distance_outside_hull(extrapolated_com(env.state["com"], env.state["com_vel"]),
+                                            corners_now[..., :2].reshape(n, 8, 2), np.ones((n, 8), bool))
+                stance_out[t + 1] = np.where(both_down, out, 0.0)
             landed = np.any(now & ~contact, axis=1)
             crossed = feet_crossed(env.state["sole_centres"], env.state["heading"])
             crossover_steps += landed & crossed & alive
@@ -159,13 +152,20 @@ def run_trials(policy: Policy, angles: np.ndarray, forces: np.ndarray, durations
         env.close()
     phases = slip_by_stance_phase(slip, contacts)
     after = int(np.floor(onset_s * cfg.control_hz + 1e-9))  # the last contact frame at or before the onset
+    lift_frame = step_onsets(contacts, after, min_air=1)  # any lift-off
     step_frame = step_onsets(contacts, after, min_air=STEP_AIR_FRAMES)
-    first_step = np.where(step_frame >= 0, step_frame / cfg.control_hz - onset_s, np.nan)
-    until_step = np.arange(steps + 1)[:, None] < np.where(step_frame >= 0, step_frame, steps + 1)[None, :]
-    capture_out_step = np.where(until_step, stance_out, 0.0).max(axis=0)
+
+    def seconds_after_onset(frame: np.ndarray) -> np.ndarray:
+        return np.where(frame >= 0, frame / cfg.control_hz - onset_s, np.nan)
+
+    def stance_out_before(frame: np.ndarray) -> np.ndarray:  # the farthest out over the frames before `frame`
+        before = np.arange(steps + 1)[:, None] < np.where(frame >= 0, frame, steps + 1)[None, :]
+        return np.where(before, stance_out, 0.0).max(axis=0)
+
     return TrialResults(np.asarray(angles, float), np.asarray(forces, float), np.asarray(durations, float), alive,
                         np.rad2deg(heading), np.rad2deg(heading_peak), 100.0 * sliding, 100.0 * slip.sum(axis=(0, 2)),
                         100.0 * phases["landing"], 100.0 * phases["lifting"], energy, com, vel, fall_step, lift_offs,
-                        crossover_steps, first_lift_off_s=first_lift, capture_out_cm=100.0 * capture_out,
-                        first_step_s=first_step, capture_out_step_cm=100.0 * capture_out_step,
+                        crossover_steps, first_lift_off_s=seconds_after_onset(lift_frame),
+                        capture_out_cm=100.0 * stance_out_before(lift_frame), first_step_s=seconds_after_onset(step_frame),
+                        capture_out_step_cm=100.0 * stance_out_before(step_frame),
                         unstable_resets=unstable)
