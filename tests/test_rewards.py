@@ -176,12 +176,22 @@ def test_capture_penalty_grows_with_the_capture_point_outside_a_double_stance_an
     # so fast the XCoM is 2 m beyond them (capped)
     velocity = np.array([[0.0, 0.0, 0.0], [0.32 * omega0, 0.0, 0.0], [0.32 * omega0, 0.0, 0.0], [2.12 * omega0, 0, 0]])
     contact = np.array([[True, True], [True, True], [True, False], [True, True]])
-    got = R.capture_penalty(com, velocity, corners, contact, cfg)
-    np.testing.assert_allclose(got, [0.0, 2.0 * 0.2, 0.0, 2.0 * 0.5], atol=1e-9)
-    assert np.all(R.capture_penalty(com, velocity, corners, contact) == 0.0)  # off by default
+    gap = R.stance_capture_gap(com, velocity, corners, contact)
+    np.testing.assert_allclose(gap, [0.0, 0.2, 0.0, 2.0], atol=1e-9)
+    np.testing.assert_allclose(R.capture_penalty(gap, cfg), [0.0, 2.0 * 0.2, 0.0, 2.0 * 0.5], atol=1e-9)
+    assert np.all(R.capture_penalty(gap) == 0.0)  # off by default
 
 
-@pytest.mark.parametrize("field, value", [("capture_weight", -1.0), ("capture_cap_m", 0.0)])
+def test_gate_imitation_caps_only_the_stances_the_capture_point_has_left():
+    r_imit = np.array([0.9, 0.9, -0.95, 0.4, 0.9])
+    gap = np.array([0.0, 0.3, 0.3, 0.05, 0.051])
+    np.testing.assert_allclose(R.gate_imitation(r_imit, gap, margin_m=0.05, cap=-0.5), [0.9, -0.5, -0.95, 0.4, -0.5])
+    np.testing.assert_array_equal(R.gate_imitation(r_imit, gap, margin_m=0.05, cap=1.0), r_imit)  # cap 1 = off
+
+
+@pytest.mark.parametrize("field, value", [("capture_weight", -1.0), ("capture_cap_m", 0.0),
+                                          ("imitation_gate_cap", 1.5), ("imitation_gate_cap", float("nan")),
+                                          ("imitation_gate_margin_m", -0.1)])
 def test_capture_penalty_constants_are_checked(field, value):
     with pytest.raises(ValueError, match=field):
         R.RewardConfig(**{field: value})

@@ -284,3 +284,19 @@ def test_first_step_cloning_needs_the_hindsight_leg():
     with pytest.raises(ValueError, match="first_step_bc_weight"):
         PPOUpdater(Actor(2, 1, ActorConfig(hidden=(4,))), MultiCritic(2, 1, CriticConfig(hidden=(4,))), [1.0],
                    PPOConfig(first_step_bc_weight=-1.0))
+
+
+def test_the_imitation_gate_takes_the_pay_from_stances_the_capture_point_has_left():
+    from pushstep.learn.train import Trainer
+
+    base = smoke()
+    gated = replace(base, env=replace(base.env, rewards=replace(base.env.rewards, imitation_gate_cap=-1.0,
+                                                                imitation_gate_margin_m=0.1)))
+    trainer = Trainer(gated)
+    ro = trainer._collect(trainer.actor)
+    assert ro.stance_gap_m.shape == ro.fell.shape and np.all(ro.stance_gap_m >= 0)
+    # every step standing 0.2 m short of capture: r_imit capped at -1 everywhere, (r + 1) / 2 = 0
+    stats = trainer._learn(replace(ro, stance_gap_m=np.full_like(ro.stance_gap_m, 0.2)))
+    assert stats["reward/imitation"] == 0.0 and stats["episode/stance_out_fraction"] == 1.0
+    # within the margin nothing is capped
+    assert trainer._learn(replace(ro, stance_gap_m=np.full_like(ro.stance_gap_m, 0.1)))["reward/imitation"] > 0.0

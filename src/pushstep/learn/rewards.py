@@ -65,6 +65,15 @@ class RewardConfig:
     stance can no longer hold; the penalty does, and stops once a foot leaves the ground. 0 = off."""
     capture_cap_m: float = 1.0
     """Distance at which :func:`capture_penalty` stops growing, metres."""
+    imitation_gate_cap: float = 1.0
+    """The most r_imit (in [-1, 1]) a control step may earn while both feet are down and the capture point is
+    more than ``imitation_gate_margin_m`` outside them (:func:`gate_imitation`, applied by the learner). Why: the
+    3 h policies' own discriminator scores such a stance +0.38 after a push straight in front and their backward
+    step -0.99, so the imitation term, 0.6 of Eq. 1, pays 0.41 a step for the wait that ends in the fall
+    (session 33, ``diag/disc_stance.py``); the clips' first 0.3 s after a push are such a stance, and the
+    discriminator cannot tell the one that still holds from the one that no longer can. 1 = off."""
+    imitation_gate_margin_m: float = 0.05
+    """Capture-point distance outside the stance beyond which :attr:`imitation_gate_cap` applies, metres."""
     quality_shares: tuple[float, float, float] = (1 / 3, 1 / 3, 1 / 3)
     """Shares of r_foot, r_heading and r_effort in r_quality (non-negative, summing to 1): r_quality is their
     weighted mean, so w_q of Eq. 1 is what it was. Equal shares = the plain mean."""
@@ -74,6 +83,9 @@ class RewardConfig:
         if not (self.capture_weight >= 0 and self.capture_cap_m > 0):
             raise ValueError(f"capture_weight must be >= 0 and capture_cap_m > 0, got {self.capture_weight!r} "
                              f"and {self.capture_cap_m!r}")
+        if not (-1.0 <= self.imitation_gate_cap <= 1.0 and self.imitation_gate_margin_m >= 0):
+            raise ValueError(f"imitation_gate_cap must lie in [-1, 1] and imitation_gate_margin_m be >= 0, got "
+                             f"{self.imitation_gate_cap!r} and {self.imitation_gate_margin_m!r}")
         if shares.shape != (len(QUALITY_TERMS),) or not np.all(np.isfinite(shares)) or np.any(shares < 0) \
                 or abs(shares.sum() - 1.0) > 1e-6:
             raise ValueError(f"quality_shares: need {len(QUALITY_TERMS)} non-negative shares summing to 1, "
@@ -104,17 +116,30 @@ def r_balance(com: np.ndarray, com_goal: np.ndarray, cop: np.ndarray, cop_goal: 
     return com_term + np.where(cop_valid, cop_term, 0.0)
 
 
-def capture_penalty(com: np.ndarray, com_velocity: np.ndarray, sole_corners: np.ndarray, foot_contact: np.ndarray,
-                    cfg: RewardConfig = RewardConfig()) -> np.ndarray:
-    """(N,) ``capture_weight`` min(d, ``capture_cap_m``) where both feet touch the ground, 0 elsewhere: d is the
-    horizontal distance of the XCoM = CoM + v / sqrt(g / 0.93 m) (CoM (N, 3), its velocity (N, 3)) outside the
-    convex hull of the sole corners (N, 2 feet, 4, >= 2), 0 inside. A stance whose capture point is outside its
-    support cannot stop the body without a step (linear inverted pendulum)."""
+def stance_capture_gap(com: np.ndarray, com_velocity: np.ndarray, sole_corners: np.ndarray,
+                       foot_contact: np.ndarray) -> np.ndarray:
+    """(N,) metres by which the XCoM = CoM + v / sqrt(g / 0.93 m) (CoM (N, 3), its velocity (N, 3)) lies outside
+    the convex hull of the sole corners (N, 2 feet, 4, >= 2) while both feet (N, 2) touch the ground; 0 inside
+    the hull and 0 with a foot up. A stance whose capture point is outside its support cannot stop the body
+    without a step (linear inverted pendulum)."""
     xcom = extrapolated_com(com, com_velocity)
     corners = np.asarray(sole_corners)[..., :2].reshape(len(xcom), -1, 2)
     both_down = np.asarray(foot_contact, bool).all(axis=1)
     outside = distance_outside_hull(xcom, corners, np.ones(corners.shape[:2], bool))
-    return np.where(both_down, cfg.capture_weight * np.minimum(outside, cfg.capture_cap_m), 0.0)
+    return np.where(both_down, outside, 0.0)
+
+
+def capture_penalty(stance_gap_m: np.ndarray, cfg: RewardConfig = RewardConfig()) -> np.ndarray:
+    """(N,) ``capture_weight`` min(d, ``capture_cap_m``), d the :func:`stance_capture_gap` (0 with a foot up)."""
+    return cfg.capture_weight * np.minimum(np.asarray(stance_gap_m), cfg.capture_cap_m)
+
+
+def gate_imitation(r_imit: np.ndarray, stance_gap_m: np.ndarray, margin_m: float, cap: float) -> np.ndarray:
+    """r_imit (in [-1, 1]) capped at ``cap`` where the :func:`stance_capture_gap` exceeds ``margin_m``: a
+    stance the capture point has left earns no more imitation reward than ``cap``, however much it looks like
+    the clips' (their first 0.3 s after a push are such a stance). Elsewhere r_imit is unchanged."""
+    r_imit = np.asarray(r_imit)
+    return np.where(np.asarray(stance_gap_m) > margin_m, np.minimum(r_imit, cap), r_imit)
 
 
 def internal_kinetic_energy(kinetic_energy: np.ndarray, mass: np.ndarray | float, com_velocity: np.ndarray) -> np.ndarray:

@@ -38,7 +38,7 @@ from pushstep.learn.smoothness import interior_steps, quiet_steps
 from pushstep.learn.normalizer import batch_moments
 from pushstep.learn.reference_states import (ReferenceStates, clip_heading_reference, clip_lead_legs, clip_states,
                                              reference_states, yaw_of_quat)
-from pushstep.learn.rewards import QUALITY_TERMS
+from pushstep.learn.rewards import QUALITY_TERMS, gate_imitation
 from pushstep.learn.train_config import (RESUME_MAY_CHANGE, TrainConfig, config_to_toml, load_config,
                                         saved_config, slow_bf16_note, with_resumable_keys)
 from pushstep.learn.trials import grid, run_trials
@@ -326,7 +326,11 @@ class Trainer:
             self.critic.obs_norm.merge(*moments)
         fake_t = torch.from_numpy(ro.fake.reshape((steps * n,) + self.real.shape[1:]))
         r_imit = self.disc.reward(fake_t)
-        rew[..., 0] = (0.5 * (r_imit + 1.0)).reshape(steps, n).numpy()
+        gate = cfg.env.rewards
+        r_gated = r_imit.reshape(steps, n).numpy()
+        if gate.imitation_gate_cap < 1.0 and ro.stance_gap_m is not None:
+            r_gated = gate_imitation(r_gated, ro.stance_gap_m, gate.imitation_gate_margin_m, gate.imitation_gate_cap)
+        rew[..., 0] = 0.5 * (r_gated + 1.0)
         raw_mean = rew.mean(axis=(0, 1))
         rew[ro.fell] = cfg.fall_reward
         rew_t = torch.from_numpy(rew)
@@ -390,6 +394,8 @@ class Trainer:
         out.update({f"disc/{k}": v for k, v in disc_stats.items()})
         # Share of policy windows whose r_imit is clamped at -1: there the imitation term gives no gradient.
         out["disc/fake_saturated_fraction"] = float((r_imit <= -0.99).float().mean())
+        if ro.stance_gap_m is not None:  # share of steps standing with the capture point out (the gate's domain)
+            out["episode/stance_out_fraction"] = float((ro.stance_gap_m > gate.imitation_gate_margin_m).mean())
         return out
 
     def iteration(self) -> dict[str, float]:
