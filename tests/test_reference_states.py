@@ -96,3 +96,77 @@ def test_only_clips_whose_push_leaves_the_leg_free_are_labelled_by_their_first_s
              clip(None, "right")]
     # straight behind both feet step first (0 and 360 deg are one direction); sideways the push picks the left
     assert clip_lead_legs(clips) == [1.0, -1.0, 0.0, 0.0, 0.0, 0.0]
+
+
+def test_frames_under_a_push_are_kept_with_the_rest_of_that_push_when_asked():
+    q, _ = _walking_clip(1.0, 0.5, frames=30)
+    ref = reference_states([q], [30.0], [False], [(0.3, 0.6)], push_forces=[(90.0, 120.0)])
+    assert len(ref) == 28  # every interior frame
+    index = np.round(ref.qpos[:, 0] * 30.0).astype(int)
+    under = (index >= 9) & (index < 18)  # 0.3 s <= t < 0.6 s: at 0.6 s the push is over
+    np.testing.assert_array_equal(ref.pushed, under)
+    np.testing.assert_allclose(ref.push_left_s[under], 0.6 - index[under] / 30.0, atol=1e-9)
+    np.testing.assert_allclose(ref.push_angle_deg[under], np.degrees(0.5) + 90.0)  # world direction
+    assert np.isnan(ref.push_angle_deg[~under]).all() and np.all(ref.push_force_N == np.where(under, 120.0, 0.0))
+    assert not reference_states([q], [30.0], [False], [(0.3, 0.6)]).pushed.any()
+
+
+def _pushed_starts():
+    from pushstep.learn.reference_states import clip_states
+    from pushstep.motion.synth import load_dataset
+
+    clips = [c for c in load_dataset() if c.meta.duration_s == 1.0 and c.meta.push_angle_deg in (0.0, 135.0)]
+    return clip_states(clips, keep_pushed=True)
+
+
+def test_a_start_under_a_clip_push_is_pushed_on_with_its_force_for_the_rest_of_it():
+    ref = _pushed_starts()
+    cfg = EnvConfig(n_envs=6, n_scenes=1, reference_start_probability=1.0, reference_pushed_share=1.0,
+                    joint_noise_rad=0.0)
+    env = PushRecoveryEnv(cfg, seed=5, reference=ref, auto_reset=False)
+    try:
+        env.reset()
+        sim = env.parts[0].sim
+        data, index = sim.scene.data, sim.scene.index
+        qpos = data.qpos[index.qpos]
+        rows = [int(np.flatnonzero(np.all(np.isclose(ref.qpos[:, 7:], qpos[a, 7:]), axis=1) & ref.pushed)[0])
+                for a in range(6)]
+        np.testing.assert_allclose(sim.pushes.force_N, ref.push_force_N[rows])
+        t0 = data.time
+        for _ in range(6):  # 0.2 s
+            env.step(np.zeros((6, env.act_dim)))
+        elapsed = data.time - t0
+        # the impulse the push delivered: its force times the time it acted, from the first physics step on
+        expected = ref.push_force_N[rows] * np.minimum(elapsed, ref.push_left_s[rows])
+        np.testing.assert_allclose(np.linalg.norm(sim.applied_impulse[:, :2], axis=1), expected,
+                                   atol=ref.push_force_N.max() * sim.scene.model.opt.timestep * 1.01)
+        direction = np.degrees(np.arctan2(sim.applied_impulse[:, 1], sim.applied_impulse[:, 0]))
+        np.testing.assert_allclose(np.cos(np.radians(direction - ref.push_angle_deg[rows])), 1.0, atol=1e-6)
+        assert env.from_reference.all()
+    finally:
+        env.close()
+
+
+def test_pushed_starts_need_frames_under_a_push():
+    cfg = EnvConfig(n_envs=2, n_scenes=1, reference_start_probability=1.0, reference_pushed_share=0.5)
+    q, _ = _walking_clip(1.0, 0.0, frames=30)
+    with pytest.raises(ValueError, match="reference_pushed_share"):
+        PushRecoveryEnv(cfg, seed=0, reference=reference_states([q], [30.0], [False], [(0.3, 0.6)]))
+    with pytest.raises(ValueError, match="reference_pushed_share"):
+        EnvConfig(reference_pushed_share=1.5)
+
+
+def test_without_the_share_no_start_is_drawn_under_a_push():
+    ref = _pushed_starts()
+    env = PushRecoveryEnv(EnvConfig(n_envs=16, n_scenes=1, reference_start_probability=1.0, joint_noise_rad=0.0),
+                          seed=2, reference=ref, auto_reset=False)
+    try:
+        env.reset()
+        data, index = env.parts[0].sim.scene.data, env.parts[0].sim.scene.index
+        qpos = data.qpos[index.qpos]
+        for a in range(16):
+            match = np.all(np.isclose(ref.qpos[:, 7:], qpos[a, 7:]), axis=1) & np.all(
+                np.isclose(ref.qvel, data.qvel[index.qvel][a]), axis=1)
+            assert match.any() and not ref.pushed[match].any()
+    finally:
+        env.close()

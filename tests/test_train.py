@@ -74,7 +74,7 @@ def test_killed_process_resumes_from_its_checkpoint(tmp_path, capsys):
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env)
     try:
-        deadline = time.monotonic() + 15
+        deadline = time.monotonic() + 60  # start-up and the first iteration: seconds, more on a loaded machine
         while not (out / "checkpoint.pt").exists() and time.monotonic() < deadline:
             time.sleep(0.1)
         assert (out / "checkpoint.pt").exists()

@@ -95,6 +95,13 @@ class EnvConfig:
     reference_turn_share: float = 0.0
     """Share of the reference starts drawn from turning clips' frames (:attr:`ReferenceStates.turning`); 0 draws
     every frame alike, so turning clips get their share of the frames."""
+    reference_pushed_share: float = 0.0
+    """Share of the reference starts drawn from frames under a clip's push (:attr:`ReferenceStates.pushed`; the
+    trainer then keeps those frames): the episode goes on with that push, its force and world direction, for
+    the rest of the clip's push, from the first step. Why: within the 3 h budget the policies wait 0.4-0.6 s
+    after a push straight in front or behind before the first step and fall, and never reach the states of a
+    recovery under a sustained push that the clips show; a start there shows them. 0 = off (those frames are
+    not start states)."""
     heading_offset_probability: float = 0.0
     """Chance that an episode from the neutral stance (not a reference start) begins with its start heading,
     the reference of r_heading (observed with ``observe_heading``), moved by an angle uniform in
@@ -217,6 +224,8 @@ class EnvConfig:
             raise ValueError("reference_start_probability must be in [0, 1]")
         if not 0.0 <= self.reference_turn_share <= 1.0:
             raise ValueError("reference_turn_share must be in [0, 1]")
+        if not 0.0 <= self.reference_pushed_share <= 1.0:
+            raise ValueError("reference_pushed_share must be in [0, 1]")
         if not 0.0 <= self.heading_offset_probability <= 1.0:
             raise ValueError("heading_offset_probability must be in [0, 1]")
         if not 0.0 <= self.heading_offset_deg < 180.0:
@@ -262,6 +271,9 @@ class PushRecoveryEnv:
         self.config = cfg = config or EnvConfig()
         if cfg.reference_start_probability > 0 and (reference is None or len(reference) == 0):
             raise ValueError("reference_start_probability > 0 needs reference start states")
+        if cfg.reference_pushed_share > 0 and cfg.reference_start_probability > 0 and not reference.pushed.any():
+            raise ValueError("reference_pushed_share > 0 needs reference start states under a push "
+                             "(clip_states(..., keep_pushed=True) of clips with push metadata)")
         self.reference = reference
         self.rng = np.random.default_rng(seed)
         self.auto_reset = auto_reset
@@ -420,13 +432,19 @@ class PushRecoveryEnv:
         if pushes is None and cfg.reference_start_probability > 0:
             from_ref = self.rng.random(len(ids)) < cfg.reference_start_probability
             ref_idx = self.rng.integers(len(self.reference), size=len(ids))
-            turning = self.reference.turning
+            turning, pushed = self.reference.turning, self.reference.pushed
+            plain_rows = np.flatnonzero(~pushed)
             if cfg.reference_turn_share > 0 and turning is not None and turning.any() and not turning.all():
-                turn_rows, other_rows = np.flatnonzero(turning), np.flatnonzero(~turning)
+                turn_rows, other_rows = np.flatnonzero(turning & ~pushed), np.flatnonzero(~turning & ~pushed)
                 pick_turn = self.rng.random(len(ids)) < cfg.reference_turn_share
                 ref_idx = np.where(pick_turn, turn_rows[self.rng.integers(len(turn_rows), size=len(ids))],
                                    other_rows[self.rng.integers(len(other_rows), size=len(ids))])
+            elif pushed.any():
+                ref_idx = plain_rows[self.rng.integers(len(plain_rows), size=len(ids))]
             p = {**p, "wall": np.where(from_ref, self.reference.wall[ref_idx], p["wall"])}
+            if pushed.any():
+                p = self._continue_reference_pushes(p, from_ref, ref_idx, ids)
+                ref_idx = p.pop("ref_idx")
         for part in self.parts:
             start = part.ids.start
             mask = (ids >= start) & (ids < part.ids.stop)
@@ -480,6 +498,23 @@ class PushRecoveryEnv:
         self.air_steps[ids] = 0
         self.lead_step_phase[ids] = np.where((np.asarray(p["force"]) > 0) & ~from_ref, LEAD_STEP_BEFORE_ONSET,
                                              LEAD_STEP_DONE)
+
+    def _continue_reference_pushes(self, p: dict[str, np.ndarray], from_ref: np.ndarray, ref_idx: np.ndarray,
+                                   ids: np.ndarray) -> dict[str, np.ndarray]:
+        """``p`` with ``reference_pushed_share`` of the reference starts moved to frames under a clip's push,
+        whose push they continue from the first step (angle relative to the agent's layout heading); the rows
+        chosen are returned under ``ref_idx``."""
+        ref, share = self.reference, self.config.reference_pushed_share
+        push_rows = np.flatnonzero(ref.pushed)
+        moved = from_ref & (self.rng.random(len(ids)) < share)
+        ref_idx = np.where(moved, push_rows[self.rng.integers(len(push_rows), size=len(ids))], ref_idx)
+        heading = np.degrees(np.concatenate([part.sim.scene.layout.headings for part in self.parts]))[ids]
+        return {**p, "ref_idx": ref_idx,
+                "angle": np.where(moved, ref.push_angle_deg[ref_idx] - heading, p["angle"]),
+                "force": np.where(moved, ref.push_force_N[ref_idx], p["force"]),
+                "duration": np.where(moved, ref.push_left_s[ref_idx], p["duration"]),
+                "onset": np.where(moved, 0.0, p["onset"]),
+                "wall": np.where(moved, ref.wall[ref_idx], p["wall"])}
 
     def push_status(self) -> dict[str, np.ndarray]:
         """Per agent: ``angle_deg`` of its episode's push (from the layout heading, 0 here), ``force_N``, and

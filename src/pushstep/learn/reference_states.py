@@ -35,9 +35,23 @@ class ReferenceStates:
     """(K,) the clip was made with a wall ahead."""
     turning: np.ndarray | None = None
     """(K,) the frame belongs to a turning clip (a stepping turn in place); None: no frame does."""
+    push_left_s: np.ndarray | None = None
+    """(K,) seconds the clip's push still acts after the frame (0: the frame is not under a push); None: no frame
+    is (the frames inside a push are left out unless asked for, :func:`reference_states`)."""
+    push_angle_deg: np.ndarray | None = None
+    """(K,) world direction of that push, degrees counter-clockwise from +x (0 pushes along +x); NaN where none."""
+    push_force_N: np.ndarray | None = None
+    """(K,) that push's force, newtons; 0 where none."""
 
     def __len__(self) -> int:
         return int(self.qpos.shape[0])
+
+    @property
+    def pushed(self) -> np.ndarray:
+        """(K,) the frame is under its clip's push, which an episode started from it continues."""
+        if self.push_left_s is None:
+            return np.zeros(len(self), dtype=bool)
+        return self.push_left_s > 0
 
 
 def yaw_of_quat(quat: np.ndarray) -> float:
@@ -79,10 +93,15 @@ def clip_lead_legs(clips: Sequence) -> list[float]:
 def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], walls: Sequence[bool],
                      pushed_s: Sequence[tuple[float, float] | None] | None = None,
                      target_headings: Sequence[float | None] | None = None,
-                     turning: Sequence[bool] | None = None) -> ReferenceStates:
+                     turning: Sequence[bool] | None = None,
+                     push_forces: Sequence[tuple[float, float] | None] | None = None) -> ReferenceStates:
     """Every interior frame (first and last excluded: no central difference) of every clip, except the frames
     inside the clip's push interval ``pushed_s[i] = (start, end)`` seconds: their pose balances a force the
-    training env does not apply (a body leaning into a sustained push falls back without it).
+    training env does not apply (a body leaning into a sustained push falls back without it). With
+    ``push_forces[i] = (angle_deg, force_N)`` of each clip's push (angle in its first frame's heading frame, 0
+    pushing forward; None: no push) those frames are kept, and an episode started from one is pushed on for the
+    rest of the interval (:attr:`ReferenceStates.push_left_s`): the steps a clip takes while it is pushed are
+    start states too.
 
     ``target_headings[i]`` (yaw, rad, or None) replaces the first frame's heading as the reward's reference: an
     episode started mid-turn is then rewarded for completing the turn, not for undoing it. ``turning[i]`` marks
@@ -98,8 +117,13 @@ def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], wal
     turning = turning if turning is not None else [False] * len(qpos_clips)
     if len(turning) != len(qpos_clips):
         raise ValueError("reference states: need one turning flag per clip")
-    for qpos, clip_fps, wall, interval, target, turns in zip(qpos_clips, fps, walls, pushed_s, target_headings,
-                                                             turning):
+    keep_pushed = push_forces is not None
+    push_forces = push_forces if keep_pushed else [None] * len(qpos_clips)
+    if len(push_forces) != len(qpos_clips):
+        raise ValueError("reference states: need one push (or None) per clip")
+    left_s, angles, forces = [], [], []
+    for qpos, clip_fps, wall, interval, target, turns, push in zip(qpos_clips, fps, walls, pushed_s, target_headings,
+                                                                   turning, push_forces):
         qpos = np.asarray(qpos, float)
         if len(qpos) < 3:
             continue
@@ -111,9 +135,18 @@ def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], wal
         q = qpos[1:-1].copy()
         q[:, :2] -= qpos[0, :2]
         keep = np.ones(len(q), dtype=bool)
+        t = np.arange(1, len(qpos) - 1) / clip_fps
+        left = np.zeros(len(q))
         if interval is not None:
-            t = np.arange(1, len(qpos) - 1) / clip_fps
-            keep = (t < interval[0]) | (t > interval[1])
+            inside = (t >= interval[0]) & (t <= interval[1])
+            if push is not None:
+                left = np.where(inside, interval[1] - t, 0.0)
+            else:
+                keep = ~inside
+        angle = np.nan if push is None else math.degrees(yaw_of_quat(qpos[0, 3:7])) + float(push[0])
+        left_s.append(left[keep])
+        angles.append(np.where(left[keep] > 0, angle, np.nan))
+        forces.append(np.where(left[keep] > 0, 0.0 if push is None else float(push[1]), 0.0))
         qs.append(q[keep])
         vs.append(vel[keep])
         heading = yaw_of_quat(qpos[0, 3:7]) if target is None else float(target)
@@ -122,18 +155,23 @@ def reference_states(qpos_clips: Sequence[np.ndarray], fps: Sequence[float], wal
         ts.append(np.full(int(keep.sum()), bool(turns)))
     if not qs:
         raise ValueError("reference states: no clip has 3 frames")
+    pushed = (np.concatenate(left_s), np.concatenate(angles), np.concatenate(forces)) if keep_pushed else (None,) * 3
     return ReferenceStates(np.concatenate(qs), np.concatenate(vs), np.concatenate(h0), np.concatenate(ws),
-                           np.concatenate(ts))
+                           np.concatenate(ts), *pushed)
 
 
-def clip_states(clips: Sequence) -> ReferenceStates:
+def clip_states(clips: Sequence, keep_pushed: bool = False) -> ReferenceStates:
     """Start states of :class:`pushstep.motion.clip.Clip` objects (wall flag, push interval and target heading,
-    ``extra["target_heading_deg"]`` relative to the first frame's heading, from their metadata)."""
+    ``extra["target_heading_deg"]`` relative to the first frame's heading, from their metadata); with
+    ``keep_pushed`` the frames under a push too, with the push (:func:`reference_states`)."""
     targets = [None if c.meta.extra.get("target_heading_deg") is None else clip_heading_reference(c) for c in clips]
+    forces = [None if c.meta.push_angle_deg is None or c.meta.force_N is None
+              else (float(c.meta.push_angle_deg), float(c.meta.force_N)) for c in clips]
     return reference_states([c.qpos for c in clips], [c.fps for c in clips],
                             [c.meta.wall_distance_m is not None for c in clips],
                             [c.meta.push_interval_s for c in clips], targets,
-                            [c.meta.extra.get("kind") == "turn" for c in clips])
+                            [c.meta.extra.get("kind") == "turn" for c in clips],
+                            push_forces=forces if keep_pushed else None)
 
 
 def packaged_reference_states() -> ReferenceStates:

@@ -87,7 +87,8 @@ def load_reference(config: TrainConfig) -> tuple[np.ndarray, ReferenceStates, st
         refs = [clip_heading_reference(c) for c in clips] if config.env.disc_heading else None
         legs = clip_lead_legs(clips) if config.env.disc_lead_leg else None
         windows = reference_windows([c.qpos for c in clips], [c.fps for c in clips], hz, DISC_FRAMES, refs, legs)
-        return windows, clip_states(clips), f"{len(clips)} clips from {folder}"
+        starts = clip_states(clips, keep_pushed=config.env.reference_pushed_share > 0)
+        return windows, starts, f"{len(clips)} clips from {folder}"
     qpos = sway_clips()
     fps = [30.0] * len(qpos)
     refs = [yaw_of_quat(q[0, 3:7]) for q in qpos] if config.env.disc_heading else None
