@@ -454,3 +454,28 @@ def test_capture_penalty_lowers_the_balance_column_only_once_a_held_stance_is_pu
     assert np.all(lost >= -1e-6)
     assert np.allclose(lost[:, 0], 0.0, atol=1e-6)  # never pushed: the XCoM stays over the feet
     assert np.allclose(lost[:6, 1], 0.0, atol=1e-6) and lost[:, 1].max() > 0.05  # before the onset none
+
+
+def test_the_weight_shift_puts_a_still_stance_on_the_leg_that_does_not_step_and_mirrors_with_it():
+    from pushstep.learn.envs import lead_leg_stance_offset
+    from pushstep.learn.mirror import action_mirror
+
+    offset = lead_leg_stance_offset(np.array([1.0, -1.0]), 0.05)
+    np.testing.assert_allclose(action_mirror()(offset[:1]), offset[1:], atol=1e-12)  # the mirror image's leg
+    cfg = EnvConfig(n_envs=2, n_scenes=1, episode_s=3.0, observe_lead_leg=True, lead_leg_weight_shift_rad=0.05)
+    env = PushRecoveryEnv(cfg, seed=0, auto_reset=False)
+    try:
+        env.reset({"angle": np.zeros(2), "force": np.zeros(2), "duration": np.ones(2), "onset": np.ones(2),
+                   "wall": np.zeros(2, bool), "lead_leg": np.array([1.0, -1.0])}, noise=False)
+        for _ in range(45):  # 1.5 s, no push
+            _, _, _, _, info = env.step(np.zeros((2, env.act_dim)))
+        assert info["foot_contact"].all() and not info["fallen"].any()
+        feet_y = env.state["sole_centres"][..., 1] - env.origin[:, 1:2]
+        com_y = info["com"][:, 1]
+        # preferred leg left: the CoM moves towards the right foot (y < 0), and the other way round, by as much
+        assert com_y[0] < -0.02 and com_y[1] > 0.02 and abs(com_y[0] + com_y[1]) < 0.005
+        assert feet_y[0, 1] < com_y[0] < 0.0 < com_y[1] < feet_y[1, 0]
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="lead_leg_weight_shift_rad"):
+        EnvConfig(lead_leg_weight_shift_rad=0.05)  # without the observed leg

@@ -185,6 +185,16 @@ class EnvConfig:
     about the leg that stepped, and PPO's gains of a step with the left leg and one with the right cancelled at a
     symmetric state (session 29: the first-layer weights of the leg stayed at 0.05, with or without a reward for
     the first step). Relabelled, every one-foot first step is a step with the observed leg. A hop changes nothing."""
+    lead_leg_weight_shift_rad: float = 0.0
+    """PD-target offset, radians, that puts the weight on the leg that does not step (needs
+    ``observe_lead_leg``): with the preferred leg left, left hip abduction and right ankle inversion +this, right
+    hip abduction and left ankle inversion -this (mirrored for the right), added to every target of the episode
+    (:func:`lead_leg_stance_offset`; 0.05 moves a still stance's CoM 4 cm towards the standing foot, both feet
+    flat). Why: a mirror-symmetric policy cannot choose a leg at a mirror-symmetric state, and pushed straight
+    on, the 3 h policies' mean actions wait 0.4-0.6 s, where their sampled ones step (sessions 28-33); observed
+    alone, the leg went unused. Standing on one leg, the state itself is asymmetric, and the unloaded leg is
+    the one free to step, as a person standing at ease steps with the free leg. The controller applies it
+    where the policy runs (training, evaluation, scenes). 0 = off."""
     heading_limit_deg: float = 0.0
     """End the episode, as a fall does (terminated, not bootstrapped), once the heading has turned more than
     this from the start heading beyond the turn the episode started with (a ``heading_offset_deg`` start or a
@@ -234,6 +244,10 @@ class EnvConfig:
             raise ValueError("disc_lead_leg needs observe_lead_leg (the policy must see the leg it is judged by)")
         if self.lead_leg_hindsight and not self.observe_lead_leg:
             raise ValueError("lead_leg_hindsight needs observe_lead_leg (it relabels the observed leg)")
+        if not (0.0 <= self.lead_leg_weight_shift_rad <= 0.2) or (self.lead_leg_weight_shift_rad > 0
+                                                                  and not self.observe_lead_leg):
+            raise ValueError(f"lead_leg_weight_shift_rad must lie in [0, 0.2] and, when > 0, needs observe_lead_leg; "
+                             f"got {self.lead_leg_weight_shift_rad!r}")
         if self.lead_step_reward < 0 or (self.lead_step_reward > 0 and not self.observe_lead_leg):
             raise ValueError("lead_step_reward must be >= 0 and, when > 0, needs observe_lead_leg")
         if not self.lead_step_air_s >= 0.0:
@@ -556,7 +570,9 @@ class PushRecoveryEnv:
 
     # ----- stepping ----------------------------------------------------------------------------
     def targets(self, actions: np.ndarray) -> np.ndarray:
-        return targets_from_actions(actions, self.config.action_scale)
+        shift = self.config.lead_leg_weight_shift_rad
+        offset = lead_leg_stance_offset(self.lead_leg, shift) if shift > 0 else 0.0
+        return targets_from_actions(actions, self.config.action_scale, offset)
 
     def step(self, actions: np.ndarray):
         """Apply normalised actions (N, J); returns ``obs, rewards (N, 2), terminated, truncated, info``.
@@ -735,11 +751,26 @@ def low_pass(previous: np.ndarray, targets: np.ndarray, smoothing: float) -> np.
     return targets if smoothing == 0.0 else smoothing * previous + (1.0 - smoothing) * targets
 
 
-def targets_from_actions(actions: np.ndarray, action_scale: float = 1.0) -> np.ndarray:
-    """PD targets (..., J): neutral pose + clip(action, -1, 1) * scale * half joint range, clipped to the range."""
+def targets_from_actions(actions: np.ndarray, action_scale: float = 1.0, offset: np.ndarray | float = 0.0) -> np.ndarray:
+    """PD targets (..., J): neutral pose + clip(action, -1, 1) * scale * half joint range (+ ``offset``, radians),
+    clipped to the range."""
     sk = skeleton()
     low, high = sk.joint_range.T
-    return np.clip(sk.neutral_qpos[7:] + np.clip(actions, -1.0, 1.0) * action_scale * sk.action_scale, low, high)
+    return np.clip(sk.neutral_qpos[7:] + np.clip(actions, -1.0, 1.0) * action_scale * sk.action_scale + offset,
+                   low, high)
+
+
+_WEIGHT_SHIFT_SIGNS = {"left_hip_abd": 1.0, "right_hip_abd": -1.0, "left_ankle_inv": -1.0, "right_ankle_inv": 1.0}
+
+
+def lead_leg_stance_offset(lead_leg: np.ndarray, shift_rad: float) -> np.ndarray:
+    """(N, J) PD-target offsets of ``EnvConfig.lead_leg_weight_shift_rad``: for a preferred leg +1 (left) the
+    pelvis moves over the right foot, for -1 over the left (the mirror image)."""
+    sk = skeleton()
+    signs = np.zeros(len(sk.joint_names))
+    for name, sign in _WEIGHT_SHIFT_SIGNS.items():
+        signs[sk.joint_names.index(name)] = sign
+    return np.asarray(lead_leg, float)[:, None] * shift_rad * signs
 
 
 def _copy(value):

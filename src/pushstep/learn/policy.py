@@ -13,7 +13,7 @@ import numpy as np
 import torch
 
 from pushstep.body.skeleton import skeleton
-from pushstep.learn.envs import OBS_FRAMES, low_pass, read_scene, targets_from_actions
+from pushstep.learn.envs import OBS_FRAMES, lead_leg_stance_offset, low_pass, read_scene, targets_from_actions
 from pushstep.learn.inference import FrozenActor
 from pushstep.learn.observations import heading_features, observation, yaw_of
 
@@ -59,7 +59,9 @@ def load_controller(path: str | Path, lead_leg: np.ndarray | None = None, seed: 
                 history["lead_leg"] = legs
             obs = np.concatenate([obs, history["lead_leg"][:, None].astype(np.float32)], axis=1)
         action = frozen.mean_and_std(torch.from_numpy(obs))[0].numpy()
-        targets = targets_from_actions(action, env_config.action_scale)
+        shift = env_config.lead_leg_weight_shift_rad
+        offset = lead_leg_stance_offset(history["lead_leg"], shift) if shift > 0 else 0.0
+        targets = targets_from_actions(action, env_config.action_scale, offset)
         # the training env's low-pass, starting from the targets the scene holds
         previous = history.get("targets")
         if previous is None:
