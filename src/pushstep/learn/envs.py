@@ -194,7 +194,8 @@ class EnvConfig:
     on, the 3 h policies' mean actions wait 0.4-0.6 s, where their sampled ones step (sessions 28-33); observed
     alone, the leg went unused. Standing on one leg, the state itself is asymmetric, and the unloaded leg is
     the one free to step, as a person standing at ease steps with the free leg. The controller applies it
-    where the policy runs (training, evaluation, scenes). 0 = off."""
+    where the policy runs (training, evaluation, scenes). Session 34, 0.05 from the warm-up checkpoint: 0.770 on
+    fresh seeds at 3 h against 0.895 without it, and the first step straight on came later. 0 = off."""
     heading_limit_deg: float = 0.0
     """End the episode, as a fall does (terminated, not bootstrapped), once the heading has turned more than
     this from the start heading beyond the turn the episode started with (a ``heading_offset_deg`` start or a

@@ -71,7 +71,9 @@ class RewardConfig:
     3 h policies' own discriminator scores such a stance +0.38 after a push straight in front and their backward
     step -0.99, so the imitation term, 0.6 of Eq. 1, pays 0.41 a step for the wait that ends in the fall
     (session 33, ``diag/disc_stance.py``); the clips' first 0.3 s after a push are such a stance, and the
-    discriminator cannot tell the one that still holds from the one that no longer can. 1 = off."""
+    discriminator cannot tell the one that still holds from the one that no longer can. Session 34, cap -1 from
+    the warm-up checkpoint: 0.836 on fresh seeds at 3 h against 0.895 without it; the first step straight in
+    front came no sooner. 1 = off."""
     imitation_gate_margin_m: float = 0.05
     """Capture-point distance outside the stance beyond which :attr:`imitation_gate_cap` applies, metres."""
     quality_shares: tuple[float, float, float] = (1 / 3, 1 / 3, 1 / 3)
