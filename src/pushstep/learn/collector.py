@@ -60,7 +60,8 @@ class Rollout:
     (:func:`first_step_runs`; ``EnvConfig.lead_leg_hindsight``, else None)."""
     stance_gap_m: np.ndarray | None = None
     """(T, N) after each step, how far the capture point lies outside a stance on both feet, metres
-    (:func:`~pushstep.learn.rewards.stance_capture_gap`; None in checkpoints older than session 34)."""
+    (:func:`~pushstep.learn.rewards.stance_capture_gap`; None where no reward uses it
+    (``RewardConfig.needs_stance_gap``) and in checkpoints older than session 34)."""
     angle_fall_rate: np.ndarray | None = None
     """The env's running fall rate per push-direction sector after the collection (None before session 24)."""
 
@@ -127,7 +128,7 @@ class Collector:
                      rewards=np.zeros((steps, n, self.reward_columns), np.float32), fell=np.zeros((steps, n), bool),
                      cut=np.zeros((steps, n), bool), fake=np.empty((steps, n) + self.fake_shape, np.float32),
                      com_speed=np.empty((steps, n), np.float32), double_support=np.empty((steps, n), bool),
-                     stance_gap_m=np.empty((steps, n), np.float32))
+                     stance_gap_m=np.empty((steps, n), np.float32) if env.config.rewards.needs_stance_gap else None)
         frozen = FrozenActor(policy)  # the policy does not change during a collection
         hindsight = env.config.lead_leg_hindsight
         if hindsight:
@@ -148,7 +149,8 @@ class Collector:
             ro.fake[t] = info["disc_windows"]
             ro.com_speed[t] = np.hypot(info["com_velocity"][:, 0], info["com_velocity"][:, 1])
             ro.double_support[t] = info["foot_contact"].all(axis=1)
-            ro.stance_gap_m[t] = info["stance_capture_gap_m"]
+            if ro.stance_gap_m is not None:
+                ro.stance_gap_m[t] = info["stance_capture_gap_m"]
             ro.turned += int(info["turned"].sum())
             if hindsight:
                 awaiting[t], relabel[t], first_step[t] = (info["lead_awaiting"], info["lead_leg_relabel"],

@@ -643,8 +643,9 @@ class PushRecoveryEnv:
         bos = R.support_centre(s["sole_centres"], s["foot_contact"])
         balance = R.r_balance(s["com"], R.com_target(bos, self.rest_height), s["cop"], R.cop_target(
             s["com"], self.mass * s["com_vel"], s["ang_mom"], s["fz"], self.mass, rc), s["cop_valid"])
-        stance_gap = R.stance_capture_gap(s["com"], s["com_vel"], s["sole_corners"], s["foot_contact"])
-        if rc.capture_weight > 0:
+        stance_gap = None  # the hull distance costs milliseconds a step: only where a reward uses it
+        if rc.needs_stance_gap:
+            stance_gap = R.stance_capture_gap(s["com"], s["com_vel"], s["sole_corners"], s["foot_contact"])
             balance = balance - R.capture_penalty(stance_gap, rc)
         sliding = foot_sliding_increment(self.prev_feet, s["foot_pos"], self.prev_contact, s["foot_contact"])
         internal = R.internal_kinetic_energy(s["kinetic_energy"], self.mass, s["com_vel"])
@@ -664,7 +665,9 @@ class PushRecoveryEnv:
                     "kinetic_energy": s["kinetic_energy"], "sliding_m": sliding, "heading_dev": heading_dev,
                     "fallen": fallen, "balance": balance, "quality": quality, "quality_terms": terms,
                     "foot_contact": s["foot_contact"], "lead_awaiting": awaiting, "lead_first_step": leg,
-                    "lead_leg_relabel": relabel, "stance_capture_gap_m": stance_gap}
+                    "lead_leg_relabel": relabel}
+        if stance_gap is not None:
+            measures["stance_capture_gap_m"] = stance_gap
         return np.stack([balance, quality], axis=1).astype(np.float32), measures
 
     def _first_step(self, s: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -80,6 +80,11 @@ class RewardConfig:
     """Shares of r_foot, r_heading and r_effort in r_quality (non-negative, summing to 1): r_quality is their
     weighted mean, so w_q of Eq. 1 is what it was. Equal shares = the plain mean."""
 
+    @property
+    def needs_stance_gap(self) -> bool:
+        """The capture penalty or the imitation gate is on, so the env measures :func:`stance_capture_gap`."""
+        return self.capture_weight > 0 or self.imitation_gate_cap < 1.0
+
     def __post_init__(self) -> None:
         shares = np.asarray(self.quality_shares, dtype=float)
         if not (self.capture_weight >= 0 and self.capture_cap_m > 0):
