@@ -79,3 +79,26 @@ def test_first_step_runs_mark_the_onset_to_the_one_foot_step():
     runs = first_step_runs(awaiting, first_step, np.zeros((5, 2), bool))
     np.testing.assert_array_equal(runs[:, 0], [False, True, True, True, False])
     assert not runs[:, 1].any()
+
+
+def test_quiet_onset_samples_the_actions_with_the_scaled_noise_and_records_the_scale():
+    cfg = replace(EnvConfig(), n_envs=8, n_scenes=1, episode_s=2.0, push_angle_deg=(0.0, 0.0),
+                  push_onset_s=(0.1, 0.1), no_push_probability=0.0, reference_start_probability=0.0,
+                  heading_offset_probability=0.0, quiet_onset_scale=0.25)
+    env = PushRecoveryEnv(cfg, seed=5)
+    collector = Collector(env, steps=6, reward_columns=3, fake_shape=(5, env.disc_windows().shape[-1]),
+                          split_quality=False, noise_seed=6)
+    torch.manual_seed(0)
+    actor = Actor(*collector.dims, ActorConfig(hidden=(32,), init_std=0.1))
+    try:
+        ro = collector.collect(actor)
+    finally:
+        collector.close()
+    with torch.no_grad():
+        dist = actor.distribution(torch.from_numpy(ro.obs[:-1].reshape(-1, ro.obs.shape[-1])))
+        mean, std = dist.mean, dist.stddev
+    z = (ro.actions.reshape(-1, ro.actions.shape[-1]) - mean.numpy()) / std.numpy()
+    quiet = ro.noise_scale.reshape(-1) < 1.0
+    assert quiet.mean() > 0.9  # every push is straight from behind, 0.2 s after the start at most
+    np.testing.assert_allclose(z[quiet].std(), 0.25, rtol=0.1)
+    assert set(np.unique(ro.noise_scale)) <= {0.25, 1.0}

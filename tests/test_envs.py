@@ -479,3 +479,36 @@ def test_the_weight_shift_puts_a_still_stance_on_the_leg_that_does_not_step_and_
         env.close()
     with pytest.raises(ValueError, match="lead_leg_weight_shift_rad"):
         EnvConfig(lead_leg_weight_shift_rad=0.05)  # without the observed leg
+
+
+def test_quiet_onset_scales_the_noise_from_before_a_sagittal_onset_to_the_first_step():
+    from pushstep.learn.envs import LEAD_STEP_DONE
+
+    for bad in (0.0, 1.5):
+        with pytest.raises(ValueError, match="quiet_onset_scale"):
+            EnvConfig(quiet_onset_scale=bad)
+    with pytest.raises(ValueError, match="quiet_onset_lead_s"):
+        EnvConfig(quiet_onset_lead_s=-0.1)
+    cfg = EnvConfig(n_envs=4, n_scenes=1, episode_s=2.0, quiet_onset_scale=0.25, quiet_onset_lead_s=0.3,
+                    heading_offset_probability=0.0, reference_start_probability=0.0)
+    env = PushRecoveryEnv(cfg, seed=2, auto_reset=False)
+    try:
+        env.reset({"angle": np.array([0.0, 180.0, 90.0, 0.0]), "force": np.array([80.0, 80.0, 80.0, 0.0]),
+                   "duration": np.ones(4), "onset": np.full(4, 0.6), "wall": np.zeros(4, bool)}, noise=False)
+        np.testing.assert_array_equal(env.exploration_scale(), np.ones(4))  # 0.6 s before the onset
+        for _ in range(int(0.4 * cfg.control_hz)):  # 0.2 s before it
+            env.step(np.zeros((env.n, env.act_dim)))
+        np.testing.assert_array_equal(env.exploration_scale(), [0.25, 0.25, 1.0, 1.0])
+        for _ in range(int(0.3 * cfg.control_hz)):  # 0.1 s into the push, both feet still down
+            _, _, _, _, info = env.step(np.zeros((env.n, env.act_dim)))
+        assert info["foot_contact"][:2].all()
+        np.testing.assert_array_equal(env.exploration_scale(), [0.25, 0.25, 1.0, 1.0])
+        env.lead_step_phase[0] = LEAD_STEP_DONE  # what the first step does (tested above)
+        np.testing.assert_array_equal(env.exploration_scale(), [1.0, 0.25, 1.0, 1.0])
+    finally:
+        env.close()
+    off = PushRecoveryEnv(EnvConfig(n_envs=2, n_scenes=1), seed=0)
+    try:
+        np.testing.assert_array_equal(off.exploration_scale(), np.ones(2))
+    finally:
+        off.close()

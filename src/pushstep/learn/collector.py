@@ -64,6 +64,9 @@ class Rollout:
     (``RewardConfig.needs_stance_gap``) and in checkpoints older than session 34)."""
     angle_fall_rate: np.ndarray | None = None
     """The env's running fall rate per push-direction sector after the collection (None before session 24)."""
+    noise_scale: np.ndarray | None = None
+    """(T, N) multiplier of the exploration std each action was sampled with (``EnvConfig.quiet_onset_scale``;
+    None where it is off: 1 everywhere)."""
 
 
 def _run_start(awaiting: np.ndarray, ended: np.ndarray, t: int, i: int) -> int:
@@ -130,6 +133,8 @@ class Collector:
                      com_speed=np.empty((steps, n), np.float32), double_support=np.empty((steps, n), bool),
                      stance_gap_m=np.empty((steps, n), np.float32) if env.config.rewards.needs_stance_gap else None)
         frozen = FrozenActor(policy)  # the policy does not change during a collection
+        if env.config.quiet_onset_scale < 1.0:
+            ro.noise_scale = np.ones((steps, n), np.float32)
         hindsight = env.config.lead_leg_hindsight
         if hindsight:
             awaiting, relabel, first_step = np.zeros((steps, n), bool), np.zeros((steps, n)), np.zeros((steps, n))
@@ -137,6 +142,9 @@ class Collector:
             ro.obs[t] = self.obs
             mean, std = frozen.mean_and_std(torch.from_numpy(self.obs))
             noise = torch.randn(mean.shape, generator=self.action_gen)
+            if ro.noise_scale is not None:
+                ro.noise_scale[t] = env.exploration_scale()
+                noise = noise * torch.from_numpy(ro.noise_scale[t])[:, None]
             ro.actions[t] = (mean + std * noise).numpy()
             p0 = time.perf_counter()
             self.obs, r, ro.fell[t], ro.cut[t], info = env.step(ro.actions[t])

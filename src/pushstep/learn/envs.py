@@ -175,6 +175,19 @@ class EnvConfig:
     lead_step_sector_deg: float = 15.0
     """Half-width of the sectors around straight in front and straight behind where ``lead_step_reward`` and
     ``lead_leg_hindsight`` apply; pushed further off the sagittal line, the push itself decides which leg steps."""
+    quiet_onset_scale: float = 1.0
+    """Multiplier of the exploration std (the collector's noise, and the log-probabilities PPO takes of it) for
+    a neutral start's agent pushed within ``lead_step_sector_deg`` of straight in front or behind, from
+    ``quiet_onset_lead_s`` before the push's onset until its first step (one foot off the ground for
+    ``lead_step_air_s``) (:meth:`PushRecoveryEnv.exploration_scale`). Why: at the onset of such a push the state
+    is nearly left-right symmetric and a mirror-symmetric mean action cannot choose a leg; in training the noise
+    chooses one within a control step or two, so the evaluation's mean actions, with only the start's joint noise
+    to break the tie, wait 0.4-0.6 s and fall (sessions 28-34: 0.00-0.20 straight on, 1.00 at 10-22.5 deg off
+    it), while training hardly sees that wait. With less noise there, the episodes that survive are those whose
+    mean amplifies a small asymmetry in time. 1 = off."""
+    quiet_onset_lead_s: float = 0.3
+    """How long before the onset ``quiet_onset_scale`` starts (before the onset the noise of the stance would
+    otherwise have made the state asymmetric already)."""
     lead_leg_hindsight: bool = False
     """Hindsight relabelling of the preferred leg (needs ``observe_lead_leg``): pushed within
     ``lead_step_sector_deg`` of straight in front or behind, when the first step after the onset is one foot alone
@@ -255,6 +268,10 @@ class EnvConfig:
             raise ValueError(f"lead_step_air_s must be >= 0, got {self.lead_step_air_s!r}")
         if not 0.0 <= self.lead_step_sector_deg <= 90.0:
             raise ValueError(f"lead_step_sector_deg must be in [0, 90], got {self.lead_step_sector_deg!r}")
+        if not 0.0 < self.quiet_onset_scale <= 1.0:
+            raise ValueError(f"quiet_onset_scale must be in (0, 1] (1 = off), got {self.quiet_onset_scale!r}")
+        if not self.quiet_onset_lead_s >= 0.0:
+            raise ValueError(f"quiet_onset_lead_s must be >= 0, got {self.quiet_onset_lead_s!r}")
         if not 0.0 <= self.heading_limit_deg < 180.0:
             raise ValueError(f"heading_limit_deg must be in [0, 180) (0 = off), got {self.heading_limit_deg!r}")
 
@@ -532,16 +549,35 @@ class PushRecoveryEnv:
                 "wall": np.where(moved, ref.wall[ref_idx], p["wall"])}
 
     def push_status(self) -> dict[str, np.ndarray]:
-        """Per agent: ``angle_deg`` of its episode's push (from the layout heading, 0 here), ``force_N``, and
-        ``started``: the push has begun (it may have ended since)."""
-        angle, force, started = [], [], []
+        """Per agent: ``angle_deg`` of its episode's push (from the layout heading, 0 here), ``force_N``,
+        ``started``: the push has begun (it may have ended since), and ``to_onset_s``: seconds until its onset
+        (negative once begun)."""
+        angle, force, started, to_onset = [], [], [], []
         for part in self.parts:
             pushes, now = part.sim.pushes, part.sim.scene.data.time
             angle.append(pushes.angle_deg.copy())
             force.append(pushes.force_N.copy())
             started.append((now + 1e-9 >= pushes.onset_s) & (pushes.force_N > 0))
+            to_onset.append(pushes.onset_s - now)
         return {"angle_deg": np.concatenate(angle), "force_N": np.concatenate(force),
-                "started": np.concatenate(started)}
+                "started": np.concatenate(started), "to_onset_s": np.concatenate(to_onset)}
+
+    def exploration_scale(self) -> np.ndarray:
+        """(N,) multiplier of the exploration std for the next action (``EnvConfig.quiet_onset_scale``): the
+        scale for agents of neutral starts pushed within ``lead_step_sector_deg`` of the sagittal line, from
+        ``quiet_onset_lead_s`` before the onset until their first step; 1 elsewhere."""
+        cfg = self.config
+        scale = np.ones(self.n, dtype=np.float32)
+        if cfg.quiet_onset_scale >= 1.0:
+            return scale
+        status = self.push_status()
+        relative = np.radians(status["angle_deg"]) - self.state["heading"]
+        sagittal = np.abs(np.sin(relative)) <= np.sin(np.radians(cfg.lead_step_sector_deg)) + 1e-9
+        soon = status["to_onset_s"] <= cfg.quiet_onset_lead_s + 1e-9
+        before = (self.lead_step_phase == LEAD_STEP_BEFORE_ONSET) & sagittal & soon
+        quiet = before | (self.lead_step_phase == LEAD_STEP_AWAITING)
+        scale[quiet] = cfg.quiet_onset_scale
+        return scale
 
     def retire(self, ids: np.ndarray) -> None:
         """Take global agent ``ids`` out of the physics until their next reset (:meth:`Scene.retire`)."""
@@ -652,7 +688,7 @@ class PushRecoveryEnv:
         # self.state is the state this step started from (for agents reset last step: their fresh start)
         terms = R.quality_terms(sliding, s["heading"], self.heading0, internal, rc, self.state["heading"])
         awaiting, leg, relabel = np.zeros(self.n, bool), np.zeros(self.n), np.zeros(self.n)
-        if self.config.lead_step_reward > 0 or self.config.lead_leg_hindsight:
+        if self.config.lead_step_reward > 0 or self.config.lead_leg_hindsight or self.config.quiet_onset_scale < 1:
             awaiting, events, leg = self._first_step(s)
             terms[:, 0] += self.config.lead_step_reward * events
             if self.config.lead_leg_hindsight:

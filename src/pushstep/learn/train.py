@@ -33,7 +33,7 @@ from pushstep.learn.features import TURN_FEATURES, reference_windows, sway_clips
 from pushstep.learn.mirror import observation_mirror
 from pushstep.learn.nets import Actor, MultiCritic
 from pushstep.learn.observations import HEADING_FEATURES, LEAD_LEG_FEATURES
-from pushstep.learn.ppo import PPOBatch, PPOUpdater, adam, load_adam_state
+from pushstep.learn.ppo import PPOBatch, PPOUpdater, adam, load_adam_state, scaled
 from pushstep.learn.smoothness import interior_steps, quiet_steps
 from pushstep.learn.normalizer import batch_moments
 from pushstep.learn.reference_states import (ReferenceStates, clip_heading_reference, clip_lead_legs, clip_states,
@@ -351,7 +351,8 @@ class Trainer:
             # update old; PPO's clipping then bounds the step from the current policy).
             actor_input = actor_input[: steps * n]
             critic_input = actor_input if same else critic_input[: steps * n]
-            logp = self.actor.distribution_normalised(actor_input).log_prob(act_t).sum(-1)
+            noise_scale = None if ro.noise_scale is None else torch.from_numpy(ro.noise_scale.reshape(-1))
+            logp = scaled(self.actor.distribution_normalised(actor_input), noise_scale).log_prob(act_t).sum(-1)
         weights = column_weights(cfg, self.samples)
         self.ppo.reward_weights = torch.tensor(weights, dtype=torch.float32)
         adv, ret = self.ppo.advantages(rew_t, values, torch.from_numpy(ro.fell), torch.from_numpy(ro.cut), at_timeout)
@@ -362,7 +363,7 @@ class Trainer:
         stats = self.ppo.update(PPOBatch(obs=flat_obs, actions=act_t, logp=logp, advantages=adv.reshape(steps * n, -1),
                                          returns=ret.reshape(steps * n, -1), actor_input=actor_input,
                                          critic_input=critic_input, env_stride=n, interior=smooth_pool,
-                                         first_steps=first_steps))
+                                         first_steps=first_steps, noise_scale=noise_scale))
         if smooth_pool is not None:
             stats["smoothness_pool_fraction"] = len(smooth_pool) / (steps * n)
         disc_stats = self._update_disc(fake_t)
