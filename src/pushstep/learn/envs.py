@@ -184,7 +184,8 @@ class EnvConfig:
     chooses one within a control step or two, so the evaluation's mean actions, with only the start's joint noise
     to break the tie, wait 0.4-0.6 s and fall (sessions 28-34: 0.00-0.20 straight on, 1.00 at 10-22.5 deg off
     it), while training hardly sees that wait. With less noise there, the episodes that survive are those whose
-    mean amplifies a small asymmetry in time. 1 = off."""
+    mean amplifies a small asymmetry in time. Session 35, 0.3 from the warm-up checkpoint: 0.846 on fresh seeds at
+    3 h against 0.889 without it, and the failing band around the sagittal line widened from 6 to 10 deg. 1 = off."""
     quiet_onset_lead_s: float = 0.3
     """How long before the onset ``quiet_onset_scale`` starts (before the onset the noise of the stance would
     otherwise have made the state asymmetric already)."""
