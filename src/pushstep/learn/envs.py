@@ -563,6 +563,11 @@ class PushRecoveryEnv:
         return {"angle_deg": np.concatenate(angle), "force_N": np.concatenate(force),
                 "started": np.concatenate(started), "to_onset_s": np.concatenate(to_onset)}
 
+    def _sagittal(self, push_angle_deg: np.ndarray, heading: np.ndarray) -> np.ndarray:
+        """The pushes within ``lead_step_sector_deg`` of straight in front of or behind ``heading`` (radians)."""
+        relative = np.radians(push_angle_deg) - heading
+        return np.abs(np.sin(relative)) <= np.sin(np.radians(self.config.lead_step_sector_deg)) + 1e-9
+
     def exploration_scale(self) -> np.ndarray:
         """(N,) multiplier of the exploration std for the next action (``EnvConfig.quiet_onset_scale``): the
         scale for agents of neutral starts pushed within ``lead_step_sector_deg`` of the sagittal line, from
@@ -572,8 +577,7 @@ class PushRecoveryEnv:
         if cfg.quiet_onset_scale >= 1.0:
             return scale
         status = self.push_status()
-        relative = np.radians(status["angle_deg"]) - self.state["heading"]
-        sagittal = np.abs(np.sin(relative)) <= np.sin(np.radians(cfg.lead_step_sector_deg)) + 1e-9
+        sagittal = self._sagittal(status["angle_deg"], self.state["heading"])
         soon = status["to_onset_s"] <= cfg.quiet_onset_lead_s + 1e-9
         before = (self.lead_step_phase == LEAD_STEP_BEFORE_ONSET) & sagittal & soon
         quiet = before | (self.lead_step_phase == LEAD_STEP_AWAITING)
@@ -714,8 +718,7 @@ class PushRecoveryEnv:
         status = self.push_status()
         onset = (self.lead_step_phase == LEAD_STEP_BEFORE_ONSET) & status["started"]
         if onset.any():
-            relative = np.radians(status["angle_deg"][onset]) - s["heading"][onset]
-            sagittal = np.abs(np.sin(relative)) <= np.sin(np.radians(self.config.lead_step_sector_deg)) + 1e-9
+            sagittal = self._sagittal(status["angle_deg"][onset], s["heading"][onset])
             self.lead_step_phase[onset] = np.where(sagittal, LEAD_STEP_AWAITING, LEAD_STEP_DONE)
         awaiting = self.lead_step_phase == LEAD_STEP_AWAITING
         self.air_steps = np.where(s["foot_contact"], 0, self.air_steps + 1).astype(np.int32)
