@@ -36,6 +36,7 @@ from pushstep.learn.observations import HEADING_FEATURES, LEAD_LEG_FEATURES
 from pushstep.learn.ppo import PPOBatch, PPOUpdater, adam, load_adam_state, scaled
 from pushstep.learn.smoothness import interior_steps, quiet_steps
 from pushstep.learn.normalizer import batch_moments
+from pushstep.learn.reference_fingerprint import bitwise_digest, reference_change_note, reference_fingerprint
 from pushstep.learn.reference_states import (ReferenceStates, clip_heading_reference, clip_lead_legs, clip_states,
                                              reference_states, yaw_of_quat)
 from pushstep.learn.rewards import QUALITY_TERMS, gate_imitation
@@ -147,7 +148,8 @@ class Trainer:
                 "iteration": self.iteration_count, "samples": self.samples, "wall_s": self.wall_s,
                 "history": list(self.history), "config": dataclasses.asdict(self.config),
                 "config_toml": config_to_toml(self.config), "obs_dim": self.obs_dim, "act_dim": self.act_dim,
-                "reference_source": self.reference_source, "reference_digest": self.reference_digest(),
+                "reference_source": self.reference_source, "reference_digest": bitwise_digest(self.real),
+                "reference_fingerprint": reference_fingerprint(self.real),
                 "humanoid_digest": humanoid_digest(),
                 "lineage": list(self.lineage),
                 "pending": None if self.pending is None else dataclasses.asdict(self.pending)}
@@ -277,11 +279,6 @@ class Trainer:
             per_frame[:, new_frame - width:] = stat
             disc[f"input_norm.{key}"] = per_frame.reshape(-1)
         return dict(state, disc=disc, disc_opt=widen_window_adam_state(state["disc_opt"], shape, DISC_FRAMES, new_frame))
-
-    def reference_digest(self) -> str:
-        import hashlib
-
-        return hashlib.sha1(self.real.tobytes()).hexdigest()
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.actor.load_state_dict(state["actor"])
@@ -506,9 +503,9 @@ def train_pretrain(config: TrainConfig, out_dir: str | Path, resume: bool = Fals
                              f"its config is in {out / 'config.toml'}")
         trainer.load_state_dict(state)
         set_rng_states(state["rng"])
-        if state.get("reference_digest", trainer.reference_digest()) != trainer.reference_digest():
-            print(f"note: the reference motions changed since the checkpoint (now {trainer.reference_source}); "
-                  "the discriminator continues on the new ones", flush=True)
+        note = reference_change_note(state, trainer.real, trainer.reference_source)
+        if note:
+            print(note, flush=True)
         if state.get("humanoid_digest") != humanoid_digest():
             print("note: the humanoid model (body/humanoid.xml) changed since the checkpoint (or predates this "
                   "check); the run continues on the new one", flush=True)
