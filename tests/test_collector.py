@@ -1,10 +1,13 @@
 from dataclasses import replace
 
 import numpy as np
+import pytest
 import torch
 
 from pushstep.learn.collector import Collector
 from pushstep.learn.envs import EnvConfig, PushRecoveryEnv
+from pushstep.learn.exploration_noise import antisymmetric_dimension
+from pushstep.learn.mirror import action_mirror
 from pushstep.learn.nets import Actor, ActorConfig
 
 
@@ -81,10 +84,11 @@ def test_first_step_runs_mark_the_onset_to_the_one_foot_step():
     assert not runs[:, 1].any()
 
 
-def test_quiet_onset_samples_the_actions_with_the_scaled_noise_and_records_the_scale():
+@pytest.mark.parametrize("antisymmetric", [False, True], ids=["all-noise", "antisymmetric-part"])
+def test_quiet_onset_samples_the_actions_with_the_scaled_noise_and_records_the_scale(antisymmetric):
     cfg = replace(EnvConfig(), n_envs=8, n_scenes=1, episode_s=2.0, push_angle_deg=(0.0, 0.0),
                   push_onset_s=(0.1, 0.1), no_push_probability=0.0, reference_start_probability=0.0,
-                  heading_offset_probability=0.0, quiet_onset_scale=0.25)
+                  heading_offset_probability=0.0, quiet_onset_scale=0.25, quiet_onset_antisymmetric=antisymmetric)
     env = PushRecoveryEnv(cfg, seed=5)
     collector = Collector(env, steps=6, reward_columns=3, fake_shape=(5, env.disc_windows().shape[-1]),
                           split_quality=False, noise_seed=6)
@@ -100,5 +104,13 @@ def test_quiet_onset_samples_the_actions_with_the_scaled_noise_and_records_the_s
     z = (ro.actions.reshape(-1, ro.actions.shape[-1]) - mean.numpy()) / std.numpy()
     quiet = ro.noise_scale.reshape(-1) < 1.0
     assert quiet.mean() > 0.9  # every push is straight from behind, 0.2 s after the start at most
-    np.testing.assert_allclose(z[quiet].std(), 0.25, rtol=0.1)
     assert set(np.unique(ro.noise_scale)) <= {0.25, 1.0}
+    if not antisymmetric:
+        np.testing.assert_allclose(z[quiet].std(), 0.25, rtol=0.1)
+        return
+    mirror = action_mirror()
+    sym = 0.5 * (z + mirror(z))
+    anti_dims = antisymmetric_dimension(mirror)
+    # per sample, |P z|^2 has the mean (J - n_anti) (unscaled) and |(I - P) z|^2 the mean 0.25^2 n_anti
+    np.testing.assert_allclose(np.mean(np.sum(sym[quiet] ** 2, axis=1)), z.shape[1] - anti_dims, rtol=0.15)
+    np.testing.assert_allclose(np.mean(np.sum((z - sym)[quiet] ** 2, axis=1)), 0.25 ** 2 * anti_dims, rtol=0.15)

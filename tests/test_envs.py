@@ -489,6 +489,8 @@ def test_quiet_onset_scales_the_noise_from_before_a_sagittal_onset_to_the_first_
             EnvConfig(quiet_onset_scale=bad)
     with pytest.raises(ValueError, match="quiet_onset_lead_s"):
         EnvConfig(quiet_onset_lead_s=-0.1)
+    with pytest.raises(ValueError, match="quiet_onset_antisymmetric"):
+        EnvConfig(quiet_onset_antisymmetric=True)  # with the scale at 1 it would change nothing
     cfg = EnvConfig(n_envs=4, n_scenes=1, episode_s=2.0, quiet_onset_scale=0.25, quiet_onset_lead_s=0.3,
                     heading_offset_probability=0.0, reference_start_probability=0.0)
     env = PushRecoveryEnv(cfg, seed=2, auto_reset=False)

@@ -1,7 +1,11 @@
+import numpy as np
+import pytest
 import torch
 
 from pushstep.learn.nets import Actor, ActorConfig, CriticConfig, MultiCritic
-from pushstep.learn.ppo import PPOBatch, PPOConfig, PPOUpdater, combine_advantages, gae, scaled
+from pushstep.learn.exploration_noise import behaviour_log_prob
+from pushstep.learn.mirror import SignedPermutation
+from pushstep.learn.ppo import PPOBatch, PPOConfig, PPOUpdater, combine_advantages, gae
 
 torch.set_num_threads(1)
 
@@ -178,25 +182,34 @@ def test_first_step_cloning_pulls_the_mean_toward_its_better_than_expected_actio
     assert "first_step_bc_loss" not in worse_stats
 
 
-def test_actions_sampled_with_a_scaled_noise_are_judged_by_the_scaled_distribution():
+@pytest.mark.parametrize("antisymmetric", [False, True], ids=["all-noise", "antisymmetric-part"])
+def test_actions_sampled_with_a_scaled_noise_are_judged_by_the_scaled_distribution(antisymmetric):
     torch.manual_seed(0)
-    actor = Actor(3, 2, ActorConfig(hidden=(16,), init_std=0.3))
+    actor = Actor(3, 3, ActorConfig(hidden=(16,), init_std=0.3))
     critic = MultiCritic(3, 1, CriticConfig(hidden=(16,)))
     obs = torch.randn(128, 3)
     noise_scale = torch.where(torch.arange(128) % 2 == 0, 0.25, 1.0)
+    # a toy mirror: joints 0 and 1 swap sides, joint 2 changes sign
+    mirror = SignedPermutation(np.array([1, 0, 2]), np.array([1.0, 1.0, -1.0])) if antisymmetric else None
     with torch.no_grad():
         dist = actor.distribution(obs)
-        actions = dist.mean + dist.stddev * noise_scale[:, None] * torch.randn(128, 2)
-        logp = scaled(dist, noise_scale).log_prob(actions).sum(-1)
-        assert torch.allclose(scaled(dist, noise_scale).stddev[::2], 0.25 * dist.stddev[::2])
-        assert scaled(dist, None) is dist
+        xi = torch.randn(128, 3)
+        if mirror is None:
+            noise = noise_scale[:, None] * xi
+        else:
+            sym = 0.5 * (xi + mirror(xi))
+            noise = sym + noise_scale[:, None] * (xi - sym)
+        actions = dist.mean + dist.stddev * noise
+        logp = behaviour_log_prob(dist, actions, noise_scale, mirror)
+        assert torch.allclose(behaviour_log_prob(dist, actions, None, None), dist.log_prob(actions).sum(-1))
 
     def first_kl(scale: torch.Tensor | None) -> float:
         updater = PPOUpdater(actor, critic, reward_weights=[1.0],
                              config=PPOConfig(epochs=1, minibatch_size=128, actor_lr=1e-6, target_kl=None))
-        batch = PPOBatch(obs, actions, logp, torch.randn(128, 1), torch.zeros(128, 1), noise_scale=scale)
+        batch = PPOBatch(obs, actions, logp, torch.randn(128, 1), torch.zeros(128, 1), noise_scale=scale,
+                         noise_mirror=mirror)
         return updater.update(batch)["approx_kl"]  # one minibatch: measured before its step
 
     # the behaviour distribution is the scaled one: the ratio starts at 1 only when the update knows the scale
     assert first_kl(noise_scale) < 1e-6
-    assert first_kl(None) > 0.1
+    assert first_kl(None) > 0.05

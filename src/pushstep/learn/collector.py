@@ -11,7 +11,9 @@ import numpy as np
 import torch
 
 from pushstep.learn.envs import PushRecoveryEnv
+from pushstep.learn.exploration_noise import shape_noise
 from pushstep.learn.inference import FrozenActor
+from pushstep.learn.mirror import action_mirror
 from pushstep.learn.nets import Actor
 
 
@@ -65,8 +67,8 @@ class Rollout:
     angle_fall_rate: np.ndarray | None = None
     """The env's running fall rate per push-direction sector after the collection (None before session 24)."""
     noise_scale: np.ndarray | None = None
-    """(T, N) multiplier of the exploration std each action was sampled with (``EnvConfig.quiet_onset_scale``;
-    None where it is off: 1 everywhere)."""
+    """(T, N) multiplier of the exploration noise each action was sampled with (``EnvConfig.quiet_onset_scale``,
+    on the noise's antisymmetric part only with ``quiet_onset_antisymmetric``; None where it is off: 1 everywhere)."""
 
 
 def _run_start(awaiting: np.ndarray, ended: np.ndarray, t: int, i: int) -> int:
@@ -135,6 +137,7 @@ class Collector:
         frozen = FrozenActor(policy)  # the policy does not change during a collection
         if env.config.quiet_onset_scale < 1.0:
             ro.noise_scale = np.ones((steps, n), np.float32)
+        noise_mirror = action_mirror() if env.config.quiet_onset_antisymmetric else None
         hindsight = env.config.lead_leg_hindsight
         if hindsight:
             awaiting, relabel, first_step = np.zeros((steps, n), bool), np.zeros((steps, n)), np.zeros((steps, n))
@@ -144,7 +147,7 @@ class Collector:
             noise = torch.randn(mean.shape, generator=self.action_gen)
             if ro.noise_scale is not None:
                 ro.noise_scale[t] = env.exploration_scale()
-                noise = noise * torch.from_numpy(ro.noise_scale[t])[:, None]
+                noise = shape_noise(noise, torch.from_numpy(ro.noise_scale[t]), noise_mirror)
             ro.actions[t] = (mean + std * noise).numpy()
             p0 = time.perf_counter()
             self.obs, r, ro.fell[t], ro.cut[t], info = env.step(ro.actions[t])

@@ -189,6 +189,14 @@ class EnvConfig:
     quiet_onset_lead_s: float = 0.3
     """How long before the onset ``quiet_onset_scale`` starts (before the onset the noise of the stance would
     otherwise have made the state asymmetric already)."""
+    quiet_onset_antisymmetric: bool = False
+    """Apply ``quiet_onset_scale`` to the left-right antisymmetric part of the noise only (the part that moves the
+    two sides differently; :mod:`pushstep.learn.exploration_noise`), keeping the full noise on the symmetric part.
+    Why: session 35 scaled all of it and lost exploration of the recovery itself; what picks the leg in training is
+    the antisymmetric part, so with it quiet, a nearly symmetric state after a sagittal push stays nearly symmetric
+    until the mean action breaks the tie (by the preferred leg, the start's asymmetry) or recovers without
+    breaking it (both feet at once), which is what the evaluation's mean actions meet. Needs
+    ``quiet_onset_scale`` < 1."""
     lead_leg_hindsight: bool = False
     """Hindsight relabelling of the preferred leg (needs ``observe_lead_leg``): pushed within
     ``lead_step_sector_deg`` of straight in front or behind, when the first step after the onset is one foot alone
@@ -273,6 +281,9 @@ class EnvConfig:
             raise ValueError(f"quiet_onset_scale must be in (0, 1] (1 = off), got {self.quiet_onset_scale!r}")
         if not self.quiet_onset_lead_s >= 0.0:
             raise ValueError(f"quiet_onset_lead_s must be >= 0, got {self.quiet_onset_lead_s!r}")
+        if self.quiet_onset_antisymmetric and self.quiet_onset_scale >= 1.0:
+            raise ValueError("quiet_onset_antisymmetric needs quiet_onset_scale < 1 (it says which part of the noise "
+                             "that scale applies to)")
         if not 0.0 <= self.heading_limit_deg < 180.0:
             raise ValueError(f"heading_limit_deg must be in [0, 180) (0 = off), got {self.heading_limit_deg!r}")
 

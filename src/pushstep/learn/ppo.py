@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from pushstep.learn.exploration_noise import behaviour_log_prob
 from pushstep.learn.mirror import SignedPermutation, symmetry_loss
 from pushstep.learn.smoothness import second_difference_loss
 from pushstep.learn.nets import GaussianPolicy, MultiCritic
@@ -140,15 +141,6 @@ class PPOConfig:
     """GAE lambda used by :meth:`PPOUpdater.advantages`."""
 
 
-def scaled(dist: torch.distributions.Normal, noise_scale: torch.Tensor | None) -> torch.distributions.Normal:
-    """``dist`` with each sample's std multiplied by ``noise_scale (B,)`` (None: ``dist`` itself): the
-    distribution an action sampled with a scaled exploration noise came from."""
-    if noise_scale is None:
-        return dist
-    return torch.distributions.Normal(dist.mean, dist.stddev * noise_scale[:, None].to(dist.stddev.dtype),
-                                      validate_args=False)
-
-
 def own_action_loss(dist: torch.distributions.Normal, actions: torch.Tensor) -> torch.Tensor:
     """Behaviour cloning of ``actions`` by the mean of ``dist``: the mean over samples and joints of
     ((mean - action) / std)^2, the std held fixed (so the loss moves the mean, not the exploration noise)."""
@@ -187,8 +179,12 @@ class PPOBatch:
     """``(S,)`` flat indices of the samples from a sagittal push's onset to the agent's first one-foot step (for
     ``PPOConfig.first_step_bc_weight``)."""
     noise_scale: torch.Tensor | None = None
-    """``(B,)`` multiplier of the policy's std that each action was sampled with (``EnvConfig.quiet_onset_scale``;
-    None: 1); ``logp`` and the surrogate's log-probabilities use the scaled std."""
+    """``(B,)`` multiplier of the exploration noise that each action was sampled with (``EnvConfig.quiet_onset_scale``;
+    None: 1); ``logp`` and the surrogate's log-probabilities are those of the scaled distribution
+    (:func:`pushstep.learn.exploration_noise.behaviour_log_prob`)."""
+    noise_mirror: SignedPermutation | None = None
+    """The action mirror when ``noise_scale`` scaled only the noise's left-right antisymmetric part
+    (``EnvConfig.quiet_onset_antisymmetric``); None: all of it."""
 
 
 class PPOUpdater:
@@ -327,6 +323,7 @@ class PPOUpdater:
                     smooth_input,
                     imitated,
                     None if batch.noise_scale is None else batch.noise_scale[index],
+                    batch.noise_mirror,
                 )
                 for key, value in stats.items():
                     totals[key] = totals.get(key, 0.0) + value
@@ -351,15 +348,16 @@ class PPOUpdater:
         smooth_input: torch.Tensor | None = None,
         imitated: tuple[torch.Tensor, torch.Tensor] | None = None,
         noise_scale: torch.Tensor | None = None,
+        noise_mirror: SignedPermutation | None = None,
     ) -> dict[str, float]:
         """One gradient step of actor and critic on normalised inputs; ``symmetry_obs``: the raw observations
         of the first ``symmetry_samples`` samples (for the mirror, which acts on raw features);
         ``smooth_input``: normalised inputs of previous, centre and next steps, concatenated in that order;
         ``imitated``: normalised inputs and actions for ``first_step_bc_weight``; ``noise_scale``: the samples'
-        std multipliers (:attr:`PPOBatch.noise_scale`)."""
+        noise multipliers (:attr:`PPOBatch.noise_scale`, :attr:`PPOBatch.noise_mirror`)."""
         cfg = self.config
         dist = self.actor.distribution_normalised(actor_input)
-        logp = scaled(dist, noise_scale).log_prob(actions).sum(-1)
+        logp = behaviour_log_prob(dist, actions, noise_scale, noise_mirror)
         log_ratio = logp - old_logp
         ratio = log_ratio.exp()
         surrogate = torch.min(ratio * advantages, ratio.clamp(1.0 - cfg.clip_ratio, 1.0 + cfg.clip_ratio) * advantages)

@@ -30,10 +30,11 @@ from pushstep.learn.collector import Collector, Rollout
 from pushstep.learn.discriminator import Discriminator
 from pushstep.learn.envs import DISC_FRAMES, OBS_FRAMES, PushRecoveryEnv
 from pushstep.learn.features import TURN_FEATURES, reference_windows, sway_clips
-from pushstep.learn.mirror import observation_mirror
+from pushstep.learn.exploration_noise import behaviour_log_prob
+from pushstep.learn.mirror import action_mirror, observation_mirror
 from pushstep.learn.nets import Actor, MultiCritic
 from pushstep.learn.observations import HEADING_FEATURES, LEAD_LEG_FEATURES
-from pushstep.learn.ppo import PPOBatch, PPOUpdater, adam, load_adam_state, scaled
+from pushstep.learn.ppo import PPOBatch, PPOUpdater, adam, load_adam_state
 from pushstep.learn.smoothness import interior_steps, quiet_steps
 from pushstep.learn.normalizer import batch_moments
 from pushstep.learn.reference_fingerprint import bitwise_digest, reference_change_note, reference_fingerprint
@@ -349,7 +350,9 @@ class Trainer:
             actor_input = actor_input[: steps * n]
             critic_input = actor_input if same else critic_input[: steps * n]
             noise_scale = None if ro.noise_scale is None else torch.from_numpy(ro.noise_scale.reshape(-1))
-            logp = scaled(self.actor.distribution_normalised(actor_input), noise_scale).log_prob(act_t).sum(-1)
+            noise_mirror = action_mirror() if cfg.env.quiet_onset_antisymmetric else None
+            logp = behaviour_log_prob(self.actor.distribution_normalised(actor_input), act_t, noise_scale,
+                                      noise_mirror)
         weights = column_weights(cfg, self.samples)
         self.ppo.reward_weights = torch.tensor(weights, dtype=torch.float32)
         adv, ret = self.ppo.advantages(rew_t, values, torch.from_numpy(ro.fell), torch.from_numpy(ro.cut), at_timeout)
@@ -360,7 +363,8 @@ class Trainer:
         stats = self.ppo.update(PPOBatch(obs=flat_obs, actions=act_t, logp=logp, advantages=adv.reshape(steps * n, -1),
                                          returns=ret.reshape(steps * n, -1), actor_input=actor_input,
                                          critic_input=critic_input, env_stride=n, interior=smooth_pool,
-                                         first_steps=first_steps, noise_scale=noise_scale))
+                                         first_steps=first_steps, noise_scale=noise_scale,
+                                         noise_mirror=noise_mirror))
         if smooth_pool is not None:
             stats["smoothness_pool_fraction"] = len(smooth_pool) / (steps * n)
         disc_stats = self._update_disc(fake_t)
