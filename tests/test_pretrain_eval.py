@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from pushstep.experiments.pretrain_eval import evaluate, load_policy, quiet_stance
+from pushstep.experiments.pretrain_eval import evaluate, load_policy, quiet_stance, symmetric_start
 from pushstep.learn.train import train_pretrain
 from pushstep.learn.train_config import load_config
 
@@ -98,3 +98,26 @@ def test_quiet_stance_measures_the_change_of_the_actions_and_the_sliding(policy)
     assert buzz["stance_action_rate_worst_joint"] == "left_knee_flex"
     assert np.isclose(buzz["stance_action_rate_worst_rad"], 0.1)
     assert np.isclose(buzz["stance_action_rate_rad"], 0.1 / 33)
+
+
+def test_symmetric_start_is_left_right_symmetric_and_a_held_stance_falls_there(policy):
+    from pushstep.learn.mirror import observation_mirror
+    from pushstep.learn.envs import OBS_FRAMES
+    from pushstep.learn.observations import LEAD_LEG_FEATURES
+
+    _, env_config, _ = load_policy(policy)
+    mirror = observation_mirror(OBS_FRAMES, env_config.observe_heading, env_config.observe_lead_leg)
+    first = []
+
+    def held(obs):  # the PD servos hold the neutral pose
+        if not first:
+            first.append(obs.copy())
+        return np.zeros((len(obs), 33))
+
+    result = symmetric_start(held, env_config, seed=3, forces=(200.0,))
+    body = slice(0, first[0].shape[1] - (LEAD_LEG_FEATURES if env_config.observe_lead_leg else 0))
+    # the start is its own mirror image (the preferred-leg input aside, which is the policy's tie-breaker)
+    np.testing.assert_allclose(mirror(first[0])[:, body], first[0][:, body], atol=1e-5)
+    # 200 N for 1 s (200 N s) topples a body that does not step, straight behind and straight in front
+    assert result["symmetric_start_success_by_angle"] == {"0": 0.0, "180": 0.0}
+    assert result["symmetric_start_success"] == 0.0

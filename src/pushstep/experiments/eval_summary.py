@@ -52,7 +52,8 @@ def summarise(results: Sequence[dict[str, Any]], target: float = 0.95) -> dict[s
     the interval's lower end), per-seed spreads of the success rate, ``max_push_N`` (over the results that
     measured it, None if none did), ``heading_dev_deg``, ``foot_sliding_cm`` and ``foot_slip_cm`` (over the
     results that have it, None if none: older results do not), the mean ``foot_slip_cm_by_phase`` (likewise),
-    the pooled ``success_by_force`` and the seeds.
+    the pooled ``success_by_force``, ``symmetric_start_success`` (spread over the results that have it, None if
+    none) and the seeds.
     Raises ``ValueError`` on an empty list, a result without the eval keys, a grid whose trials do not split
     evenly over its forces, a repeated seed, or results of different policies (different ``samples_trained``).
     """
@@ -81,6 +82,7 @@ def summarise(results: Sequence[dict[str, Any]], target: float = 0.95) -> dict[s
     pushes = [r["max_push_N"] for r in results if r["max_push_N"] is not None]  # None: `--no-max-push` results
     slips = [r["foot_slip_cm"] for r in results if "foot_slip_cm" in r]
     phased = [r["foot_slip_cm_by_phase"] for r in results if "foot_slip_cm_by_phase" in r]
+    symmetric = [r["symmetric_start_success"] for r in results if "symmetric_start_success" in r]
     pooled_by_force = {}
     for force in sorted({f for c in by_force for f in c}):
         pooled = [c[force] for c in by_force if force in c]
@@ -102,4 +104,5 @@ def summarise(results: Sequence[dict[str, Any]], target: float = 0.95) -> dict[s
         "foot_slip_cm_by_phase": ({phase: float(np.mean([p[phase] for p in phased])) for phase in phased[0]}
                                   if phased else None),
         "success_by_force": pooled_by_force,
+        "symmetric_start_success": _spread(symmetric) if symmetric else None,
     }

@@ -25,6 +25,7 @@ TABLE1_ANGLES = tuple(float(a) for a in np.arange(16) * 22.5)
 TABLE1_FORCES = (60.0, 105.0, 150.0, 195.0, 240.0)
 TABLE1_DURATIONS = (1.0,)
 FIGURE4_FORCES = (60.0, 120.0, 180.0, 240.0)
+SYMMETRIC_START_FORCES = (100.0, 120.0, 140.0, 160.0, 180.0, 200.0)
 
 
 def _dataclass_from(cls: type, values: dict[str, Any]):
@@ -163,6 +164,7 @@ def evaluate(policy_path: str | Path | None = None, seed: int = 0, angles=TABLE1
         "success_by_angle": {f"{x:g}": float(res.success[res.angle_deg == x].mean()) for x in unique_angles},
     }
     result.update(quiet_stance(policy, env_config, seed))
+    result.update(symmetric_start(policy, env_config, seed))
     if out_dir is not None:
         result["figures"] = write_figures(policy, env_config, Path(out_dir), seed)
     return result
@@ -193,6 +195,22 @@ def quiet_stance(policy, env_config: EnvConfig, seed: int, seconds: float = 6.0,
             "stance_action_rate_worst_joint": skeleton().joint_names[worst],
             "stance_action_rate_worst_rad": float(rate[worst]),
             "stance_fell": int((~res.success).sum())}
+
+
+def symmetric_start(policy, env_config: EnvConfig, seed: int,
+                    forces: tuple[float, ...] = SYMMETRIC_START_FORCES) -> dict[str, Any]:
+    """Pushed straight from behind (0 deg) and straight in front (180 deg) for 1 s from the neutral stance without
+    joint noise, a left-right symmetric state: there a mirror-symmetric policy's mean action is symmetric too, so
+    it must break the tie itself (its preferred-leg input, or a symmetric recovery such as a hop on both feet).
+    The grid's start noise breaks it for the policy, which hides how often a policy cannot (the 3 h policies of
+    sessions 37-39: 0.8-1.0 on the grid off the sagittal line and 0/12 here; the shipped policy 12/12).
+    Returns ``symmetric_start_success_by_angle`` ({"0": rate, "180": rate} over ``forces``) and
+    ``symmetric_start_success`` (both)."""
+    angles = np.repeat([0.0, 180.0], len(forces))
+    pushes = np.tile(np.asarray(forces, float), 2)
+    res = run_trials(policy, angles, pushes, np.ones(len(angles)), env_config, seed=seed, noise=False)
+    return {"symmetric_start_success_by_angle": {f"{a:g}": float(res.success[angles == a].mean()) for a in (0.0, 180.0)},
+            "symmetric_start_success": float(res.success.mean())}
 
 
 def _mean_or_none(values: np.ndarray) -> float | None:

@@ -158,6 +158,10 @@ def _eval_summary(args: argparse.Namespace) -> int:
     phases = summary["foot_slip_cm_by_phase"]
     if phases is not None:
         print("foot_slip_cm_by_phase: " + ", ".join(f"{phase} {cm:.1f} cm" for phase, cm in phases.items()))
+    symmetric = summary["symmetric_start_success"]
+    if symmetric is not None:
+        print(f"symmetric_start_success (no start noise, straight behind and in front, 100-200 N): "
+              f"{symmetric['mean']:.2f} ({symmetric['min']:.2f}-{symmetric['max']:.2f})")
     return 0
 
 
