@@ -203,7 +203,7 @@ def symmetric_start(policy, env_config: EnvConfig, seed: int,
     joint noise, a left-right symmetric state: there a mirror-symmetric policy's mean action is symmetric too, so
     it must break the tie itself (its preferred-leg input, or a symmetric recovery such as a hop on both feet).
     The grid's start noise breaks it for the policy, which hides how often a policy cannot (the 3 h policies of
-    sessions 37-39: 0.8-1.0 on the grid off the sagittal line and 0/12 here; the shipped policy 12/12).
+    sessions 37-39: 0.97-1.00 on the grid off the sagittal line and 0.00-0.07 here; the shipped policy 1.00).
     Returns ``symmetric_start_success_by_angle`` ({"0": rate, "180": rate} over ``forces``) and
     ``symmetric_start_success`` (both)."""
     angles = np.repeat([0.0, 180.0], len(forces))
