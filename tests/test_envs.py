@@ -514,3 +514,34 @@ def test_quiet_onset_scales_the_noise_from_before_a_sagittal_onset_to_the_first_
         np.testing.assert_array_equal(off.exploration_scale(), np.ones(2))
     finally:
         off.close()
+
+
+def test_symmetric_starts_are_their_own_mirror_image_pushed_straight_on_without_wall_or_offset():
+    from pushstep.learn.mirror import mirror_qpos
+
+    cfg = EnvConfig(n_envs=16, n_scenes=2, wall_probability=1.0, heading_offset_probability=1.0,
+                    joint_noise_rad=0.05, symmetric_start_share=1.0)
+    env = PushRecoveryEnv(cfg, seed=11)
+    try:
+        env.reset()
+        angles = env.push_status()["angle_deg"]
+        assert set(np.unique(angles)) == {0.0, 180.0}
+        assert not env.wall_on.any()
+        np.testing.assert_allclose(env.heading0, env.state["heading"], atol=1e-12)
+        for part in env.parts:
+            scene = part.sim.scene
+            for local in range(part.ids.stop - part.ids.start):
+                qpos = scene.data.qpos[scene.index.qpos[local]]
+                origin_y = scene.layout.positions[local, 1]
+                np.testing.assert_allclose(mirror_qpos(qpos, origin_y), qpos, atol=1e-12)
+        half = PushRecoveryEnv(replace(cfg, symmetric_start_share=0.5, wall_probability=0.0), seed=11)
+        try:
+            half.reset()
+            off_line = ~np.isin(half.push_status()["angle_deg"], [0.0, 180.0])
+            assert 0 < off_line.sum() < 16    # the rest keep the sampled angles
+        finally:
+            half.close()
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="symmetric_start_share"):
+        EnvConfig(symmetric_start_share=-0.1)

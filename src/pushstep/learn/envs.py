@@ -218,6 +218,16 @@ class EnvConfig:
     the one free to step, as a person standing at ease steps with the free leg. The controller applies it
     where the policy runs (training, evaluation, scenes). Session 34, 0.05 from the warm-up checkpoint: 0.770 on
     fresh seeds at 3 h against 0.895 without it, and the first step straight on came later. 0 = off."""
+    symmetric_start_share: float = 0.0
+    """Share of the sampled episodes (not the reference starts) that start as ``eval pretrain``'s symmetric start
+    does: the neutral stance without joint noise, no wall, no heading offset, pushed exactly straight behind or
+    straight in front (0 or 180 deg from the layout heading, either as often) with the curriculum's force, onset
+    and duration. Why: the start's joint noise breaks the left-right tie for the policy, so training hardly meets
+    the exactly symmetric state in which a mirror-symmetric policy's mean action stays symmetric; the 3 h policies
+    of sessions 37-39 fall there straight in front at every force from 100 N (``symmetric_start_success``
+    0.00-0.44), where the shipped policy steps back on both feet. With ``quiet_onset_antisymmetric`` the noise keeps
+    such an episode nearly symmetric until the first step, so the recovery it rewards is one the mean action can
+    take. 0 = off (and no draw: the random stream is the same as without the field)."""
     heading_limit_deg: float = 0.0
     """End the episode, as a fall does (terminated, not bootstrapped), once the heading has turned more than
     this from the start heading beyond the turn the episode started with (a ``heading_offset_deg`` start or a
@@ -284,6 +294,8 @@ class EnvConfig:
         if self.quiet_onset_antisymmetric and self.quiet_onset_scale >= 1.0:
             raise ValueError("quiet_onset_antisymmetric needs quiet_onset_scale < 1 (it says which part of the noise "
                              "that scale applies to)")
+        if not 0.0 <= self.symmetric_start_share <= 1.0:
+            raise ValueError(f"symmetric_start_share must be in [0, 1], got {self.symmetric_start_share!r}")
         if not 0.0 <= self.heading_limit_deg < 180.0:
             raise ValueError(f"heading_limit_deg must be in [0, 180) (0 = off), got {self.heading_limit_deg!r}")
 
@@ -489,6 +501,11 @@ class PushRecoveryEnv:
             if pushed.any():
                 p = self._continue_reference_pushes(p, from_ref, ref_idx, ids)
                 ref_idx = p.pop("ref_idx")
+        symmetric = np.zeros(len(ids), dtype=bool)
+        if pushes is None and cfg.symmetric_start_share > 0:
+            symmetric = (self.rng.random(len(ids)) < cfg.symmetric_start_share) & ~from_ref
+            p = {**p, "angle": np.where(symmetric, 180.0 * self.rng.integers(2, size=len(ids)), p["angle"]),
+                 "wall": np.where(symmetric, False, p["wall"])}
         for part in self.parts:
             start = part.ids.start
             mask = (ids >= start) & (ids < part.ids.stop)
@@ -506,7 +523,8 @@ class PushRecoveryEnv:
             qpos[:, :2] += scene.layout.positions[local]
             if noise and cfg.joint_noise_rad > 0:
                 low, high = sk.joint_range.T
-                qpos[:, 7:] = np.clip(qpos[:, 7:] + self.rng.normal(0, cfg.joint_noise_rad, (len(local), sk.dof)), low, high)
+                jitter = self.rng.normal(0, cfg.joint_noise_rad, (len(local), sk.dof)) * ~symmetric[mask, None]
+                qpos[:, 7:] = np.clip(qpos[:, 7:] + jitter, low, high)
             data.qpos[index.qpos[local]] = qpos
             data.qvel[index.qvel[local]] = qvel
             data.ctrl[index.actuator[local]] = qpos[:, 7:]
@@ -532,7 +550,7 @@ class PushRecoveryEnv:
             self._start_heading[ids[from_ref]] = self.reference.heading0[ref_idx[from_ref]]
         self._heading_offset[ids] = 0.0
         if pushes is None and cfg.heading_offset_probability > 0:
-            moved = (self.rng.random(len(ids)) < cfg.heading_offset_probability) & ~from_ref
+            moved = (self.rng.random(len(ids)) < cfg.heading_offset_probability) & ~from_ref & ~symmetric
             angle = np.radians(cfg.heading_offset_deg) * self.rng.uniform(-1.0, 1.0, len(ids))
             self._heading_offset[ids[moved]] = angle[moved]
         self.wall_on[ids] = p["wall"]
