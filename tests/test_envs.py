@@ -507,8 +507,14 @@ def test_quiet_onset_scales_the_noise_from_before_a_sagittal_onset_to_the_first_
         np.testing.assert_array_equal(env.exploration_scale(), [0.25, 0.25, 1.0, 1.0])
         env.lead_step_phase[0] = LEAD_STEP_DONE  # what the first step does (tested above)
         np.testing.assert_array_equal(env.exploration_scale(), [1.0, 0.25, 1.0, 1.0])
+        env.config = replace(cfg, quiet_onset_from_N=env.force_max + 10.0)  # the curriculum not there yet
+        np.testing.assert_array_equal(env.exploration_scale(), np.ones(4))
+        env.config = replace(cfg, quiet_onset_from_N=env.force_max)
+        np.testing.assert_array_equal(env.exploration_scale(), [1.0, 0.25, 1.0, 1.0])
     finally:
         env.close()
+    with pytest.raises(ValueError, match="quiet_onset_from_N"):
+        EnvConfig(quiet_onset_from_N=-1.0)
     off = PushRecoveryEnv(EnvConfig(n_envs=2, n_scenes=1), seed=0)
     try:
         np.testing.assert_array_equal(off.exploration_scale(), np.ones(2))

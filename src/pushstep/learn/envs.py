@@ -189,6 +189,13 @@ class EnvConfig:
     quiet_onset_lead_s: float = 0.3
     """How long before the onset ``quiet_onset_scale`` starts (before the onset the noise of the stance would
     otherwise have made the state asymmetric already)."""
+    quiet_onset_from_N: float = 0.0
+    """The quiet onset acts only once the curriculum's push limit F_max has reached this (as
+    ``angle_focus_from_N``). Why: session 40's run with the antisymmetric quiet onset from sample 0 held F_max at
+    60-70 N from 4M to 14M samples (seed 0 without it: 120 N by 12M; seed 1 without it stalled too, at 70-90 N to
+    12M); at those forces the policy does not yet recover elsewhere, sagittal pushes that it falls from keep the
+    curriculum's survival under its threshold, and the tie-break the quiet onset trains matters for a policy that
+    already recovers off the sagittal line. 0 = from the start."""
     quiet_onset_antisymmetric: bool = False
     """Apply ``quiet_onset_scale`` to the left-right antisymmetric part of the noise only (the part that moves the
     two sides differently; :mod:`pushstep.learn.exploration_noise`), keeping the full noise on the symmetric part.
@@ -291,6 +298,8 @@ class EnvConfig:
             raise ValueError(f"quiet_onset_scale must be in (0, 1] (1 = off), got {self.quiet_onset_scale!r}")
         if not self.quiet_onset_lead_s >= 0.0:
             raise ValueError(f"quiet_onset_lead_s must be >= 0, got {self.quiet_onset_lead_s!r}")
+        if not self.quiet_onset_from_N >= 0.0:
+            raise ValueError(f"quiet_onset_from_N must be >= 0, got {self.quiet_onset_from_N!r}")
         if self.quiet_onset_antisymmetric and self.quiet_onset_scale >= 1.0:
             raise ValueError("quiet_onset_antisymmetric needs quiet_onset_scale < 1 (it says which part of the noise "
                              "that scale applies to)")
@@ -603,7 +612,7 @@ class PushRecoveryEnv:
         ``quiet_onset_lead_s`` before the onset until their first step; 1 elsewhere."""
         cfg = self.config
         scale = np.ones(self.n, dtype=np.float32)
-        if cfg.quiet_onset_scale >= 1.0:
+        if cfg.quiet_onset_scale >= 1.0 or self.force_max < cfg.quiet_onset_from_N:
             return scale
         status = self.push_status()
         sagittal = self._sagittal(status["angle_deg"], self.state["heading"])
