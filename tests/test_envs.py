@@ -551,3 +551,22 @@ def test_symmetric_starts_are_their_own_mirror_image_pushed_straight_on_without_
         env.close()
     with pytest.raises(ValueError, match="symmetric_start_share"):
         EnvConfig(symmetric_start_share=-0.1)
+
+
+@pytest.mark.parametrize("in_curriculum", [True, False])
+def test_falls_under_the_quiet_onset_leave_the_curriculum_only_when_asked(in_curriculum):
+    cfg = EnvConfig(n_envs=2, n_scenes=1, episode_s=5.0, quiet_onset_scale=0.25, no_push_probability=1.0,
+                    quiet_onset_in_curriculum=in_curriculum)
+    env = PushRecoveryEnv(cfg, seed=0)
+    try:
+        env.reset({"angle": np.array([0.0, 90.0]), "force": np.full(2, 400.0), "duration": np.ones(2),
+                   "onset": np.full(2, 0.1), "wall": np.zeros(2, bool)}, noise=False)
+        fell = np.zeros(2, bool)
+        for _ in range(120):
+            _, _, term, _, _ = env.step(np.zeros((2, env.act_dim)))
+            fell |= term
+        assert fell.all()   # a PD hold falls either way; only the straight push had the quiet onset
+        assert env._finished == {"fell": 2 if in_curriculum else 1, "survived": 0}
+        assert not env.had_quiet_onset.any()   # the new episodes start without it
+    finally:
+        env.close()

@@ -196,6 +196,10 @@ class EnvConfig:
     12M); at those forces the policy does not yet recover elsewhere, sagittal pushes that it falls from keep the
     curriculum's survival under its threshold, and the tie-break the quiet onset trains matters for a policy that
     already recovers off the sagittal line. 0 = from the start."""
+    quiet_onset_in_curriculum: bool = True
+    """Whether episodes in which the quiet onset acted count towards the curriculum's survival. Off: the curriculum
+    judges the policy under its ordinary noise only, so quiet sagittal episodes that fall (the share ``eval
+    pretrain``'s mean actions also fall from) cannot hold F_max back; the direction focus still counts them."""
     quiet_onset_antisymmetric: bool = False
     """Apply ``quiet_onset_scale`` to the left-right antisymmetric part of the noise only (the part that moves the
     two sides differently; :mod:`pushstep.learn.exploration_noise`), keeping the full noise on the symmetric part.
@@ -393,6 +397,8 @@ class PushRecoveryEnv:
         self._bad_qacc = [0] * len(self.parts)
         self.from_reference = np.zeros(self.n, dtype=bool)
         """The agent's episode started from a reference state."""
+        self.had_quiet_onset = np.zeros(self.n, dtype=bool)
+        """The quiet onset has acted in the agent's episode (``quiet_onset_in_curriculum``)."""
         self._start_heading = np.full(self.n, np.nan)
         self._heading_offset = np.zeros(self.n)  # set by reset_agents, applied by _start_history
         self._finished = {"fell": 0, "survived": 0}
@@ -554,6 +560,7 @@ class PushRecoveryEnv:
             mujoco.mj_step1(scene.model, data)
         self.episode_step[ids] = 0
         self.from_reference[ids] = from_ref
+        self.had_quiet_onset[ids] = False
         self._start_heading[ids] = np.nan
         if from_ref.any():
             self._start_heading[ids[from_ref]] = self.reference.heading0[ref_idx[from_ref]]
@@ -610,17 +617,20 @@ class PushRecoveryEnv:
         """(N,) multiplier of the exploration std for the next action (``EnvConfig.quiet_onset_scale``): the
         scale for agents of neutral starts pushed within ``lead_step_sector_deg`` of the sagittal line, from
         ``quiet_onset_lead_s`` before the onset until their first step; 1 elsewhere."""
-        cfg = self.config
         scale = np.ones(self.n, dtype=np.float32)
+        scale[self._quiet()] = self.config.quiet_onset_scale
+        return scale
+
+    def _quiet(self) -> np.ndarray:
+        """(N,) the quiet onset acts on the agent's next action."""
+        cfg = self.config
         if cfg.quiet_onset_scale >= 1.0 or self.force_max < cfg.quiet_onset_from_N:
-            return scale
+            return np.zeros(self.n, dtype=bool)
         status = self.push_status()
         sagittal = self._sagittal(status["angle_deg"], self.state["heading"])
         soon = status["to_onset_s"] <= cfg.quiet_onset_lead_s + 1e-9
         before = (self.lead_step_phase == LEAD_STEP_BEFORE_ONSET) & sagittal & soon
-        quiet = before | (self.lead_step_phase == LEAD_STEP_AWAITING)
-        scale[quiet] = cfg.quiet_onset_scale
-        return scale
+        return before | (self.lead_step_phase == LEAD_STEP_AWAITING)
 
     def retire(self, ids: np.ndarray) -> None:
         """Take global agent ``ids`` out of the physics until their next reset (:meth:`Scene.retire`)."""
@@ -666,6 +676,8 @@ class PushRecoveryEnv:
         if actions.shape != (self.n, self.act_dim) or not np.isfinite(actions).all():
             raise ValueError(f"step: actions must be finite, of shape ({self.n}, {self.act_dim}); got shape "
                              f"{actions.shape}{'' if np.isfinite(actions).all() else ' with non-finite values'}")
+        if not self.config.quiet_onset_in_curriculum:
+            self.had_quiet_onset |= self._quiet()
         targets = self.targets(actions)
         targets = low_pass(self.prev_targets, targets, self.config.action_smoothing)
         self.prev_targets = targets
@@ -696,8 +708,9 @@ class PushRecoveryEnv:
                 "push_force": self.push_force.copy(), "wall": self.wall_on.copy()}
         done = terminated | truncated
         pushed = (self.push_force > 0) & ~self.from_reference
-        self._finished["fell"] += int((terminated & pushed).sum())  # the curriculum counts a turn-out as failed
-        self._finished["survived"] += int((truncated & pushed).sum())
+        counted = pushed & ~self.had_quiet_onset
+        self._finished["fell"] += int((terminated & counted).sum())  # the curriculum counts a turn-out as failed
+        self._finished["survived"] += int((truncated & counted).sum())
         ended = (terminated | truncated) & pushed
         if ended.any():
             cfg = self.config
@@ -795,7 +808,7 @@ class PushRecoveryEnv:
                          "contype": m.geom_contype.copy(), "conaffinity": m.geom_conaffinity.copy(),
                          "group": m.geom_group.copy()})
         keep = ("force_max", "angle_fall_rate", "episode_step", "heading0", "start_turn", "wall_on", "push_force",
-                "lead_leg", "lead_step_phase", "air_steps", "from_reference", "_finished", "hist_pos", "hist_rot",
+                "lead_leg", "lead_step_phase", "air_steps", "from_reference", "had_quiet_onset", "_finished", "hist_pos", "hist_rot",
                 "hist_lin", "hist_ang", "prev_feet", "prev_contact", "prev_targets", "state")
         return {"sims": sims, "rng": self.rng.bit_generator.state,
                 **{k: _copy(getattr(self, k)) for k in keep}}
