@@ -191,11 +191,11 @@ class EnvConfig:
     otherwise have made the state asymmetric already)."""
     quiet_onset_from_N: float = 0.0
     """The quiet onset acts only once the curriculum's push limit F_max has reached this (as
-    ``angle_focus_from_N``). Why: session 40's run with the antisymmetric quiet onset from sample 0 held F_max at
-    60-70 N from 4M to 14M samples (seed 0 without it: 120 N by 12M; seed 1 without it stalled too, at 70-90 N to
-    12M); at those forces the policy does not yet recover elsewhere, sagittal pushes that it falls from keep the
-    curriculum's survival under its threshold, and the tie-break the quiet onset trains matters for a policy that
-    already recovers off the sagittal line. 0 = from the start."""
+    ``angle_focus_from_N``). Why: session 40's run with the antisymmetric quiet onset from sample 0 kept F_max at
+    60-70 N from 4M to 19M samples (seed 0 without it: 120 N by 12M, 250 N by 25M; seed 1 without it stalled too,
+    at 70-90 N to 12M, so the cause is not settled: at 70 N its falls were spread over every direction but those
+    behind). The tie-break the quiet onset trains matters only for a policy that already recovers off the sagittal
+    line. 0 = from the start."""
     quiet_onset_in_curriculum: bool = True
     """Whether episodes in which the quiet onset acted count towards the curriculum's survival. Off: the curriculum
     judges the policy under its ordinary noise only, so quiet sagittal episodes that fall (the share ``eval
