@@ -230,8 +230,9 @@ class EnvConfig:
     where the policy runs (training, evaluation, scenes). Session 34, 0.05 from the warm-up checkpoint: 0.770 on
     fresh seeds at 3 h against 0.895 without it, and the first step straight on came later. 0 = off."""
     symmetric_start_share: float = 0.0
-    """Share of the sampled episodes (not the reference starts) that start as ``eval pretrain``'s symmetric start
-    does: the neutral stance without joint noise, no wall, no heading offset, pushed exactly straight behind or
+    """Share of the neutral-stance starts (the reference starts are left as they are; with
+    ``reference_start_probability`` 0.5 a share of 0.2 is a tenth of all episodes) that start as ``eval pretrain``'s
+    symmetric start does: the neutral stance without joint noise, no wall, no heading offset, pushed exactly straight behind or
     straight in front (0 or 180 deg from the layout heading, either as often) with the curriculum's force, onset
     and duration. Why: the start's joint noise breaks the left-right tie for the policy, so training hardly meets
     the exactly symmetric state in which a mirror-symmetric policy's mean action stays symmetric; the 3 h policies
