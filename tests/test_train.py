@@ -300,3 +300,17 @@ def test_the_imitation_gate_takes_the_pay_from_stances_the_capture_point_has_lef
     assert stats["reward/imitation"] == 0.0 and stats["episode/stance_out_fraction"] == 1.0
     # within the margin nothing is capped
     assert trainer._learn(replace(ro, stance_gap_m=np.full_like(ro.stance_gap_m, 0.1)))["reward/imitation"] > 0.0
+
+
+def test_probe_scalars_pool_the_straight_pushes_as_the_symmetric_start():
+    from pushstep.learn.train import probe_scalars
+
+    angles = np.array([0.0, 90.0, 180.0, 270.0, 360.0, 90.0])
+    forces = np.array([100.0, 100.0, 100.0, 200.0, 200.0, 200.0])
+    success = np.array([1.0, 1.0, 0.0, 0.0, 0.0, 1.0])
+    out = probe_scalars(angles, forces, success, np.zeros(6), np.ones(6), (100.0, 200.0))
+    assert out["probe/symmetric_start_success"] == pytest.approx(1.0 / 3.0)   # 0, 180 and 360 deg
+    assert out["probe/success_100N"] == pytest.approx(2.0 / 3.0) and out["probe/success_200N"] == pytest.approx(1.0 / 3.0)
+    assert out["probe/success_rate"] == pytest.approx(0.5) and out["probe/foot_sliding_cm"] == 1.0
+    assert "probe/symmetric_start_success" not in probe_scalars(angles[[1, 3]], forces[[1, 3]], success[[1, 3]],
+                                                                 np.zeros(2), np.ones(2), (100.0, 200.0))

@@ -457,12 +457,25 @@ class Trainer:
         cfg = self.config
         angles, forces, durations = grid(cfg.probe_angles_deg, cfg.probe_forces_N, (cfg.probe_duration_s,))
         res = run_trials(self.policy_fn(), angles, forces, durations, cfg.env, seconds=4.0, seed=cfg.seed)
-        out = {"probe/success_rate": float(res.success.mean())}
-        for f in cfg.probe_forces_N:
-            out[f"probe/success_{f:g}N"] = float(res.success[res.force_N == f].mean())
-        out["probe/heading_dev_deg"] = float(res.heading_dev_deg.mean())
-        out["probe/foot_sliding_cm"] = float(res.foot_sliding_cm.mean())
-        return out
+        return probe_scalars(angles, res.force_N, res.success, res.heading_dev_deg, res.foot_sliding_cm,
+                             cfg.probe_forces_N)
+
+
+def probe_scalars(angles_deg: np.ndarray, forces_N: np.ndarray, success: np.ndarray, heading_dev_deg: np.ndarray,
+                  foot_sliding_cm: np.ndarray, probe_forces_N: tuple[float, ...]) -> dict[str, float]:
+    """TensorBoard scalars of the probe set's trials (mean actions, no start noise). Its pushes straight behind and
+    in front start from the left-right symmetric stance, so their success is ``eval pretrain``'s
+    ``symmetric_start_success`` at the probe's forces: ``probe/symmetric_start_success``, where the probe has them."""
+    success = np.asarray(success, dtype=float)
+    out = {"probe/success_rate": float(success.mean())}
+    for f in probe_forces_N:
+        out[f"probe/success_{f:g}N"] = float(success[np.asarray(forces_N) == f].mean())
+    on_line = np.isin(np.mod(np.asarray(angles_deg, dtype=float), 360.0), (0.0, 180.0))
+    if on_line.any():
+        out["probe/symmetric_start_success"] = float(success[on_line].mean())
+    out["probe/heading_dev_deg"] = float(np.mean(heading_dev_deg))
+    out["probe/foot_sliding_cm"] = float(np.mean(foot_sliding_cm))
+    return out
 
 
 def policy_payload(trainer: Trainer) -> dict[str, Any]:
