@@ -310,7 +310,8 @@ def test_probe_scalars_pool_the_straight_pushes_as_the_symmetric_start():
     success = np.array([1.0, 1.0, 0.0, 0.0, 0.0, 1.0])
     out = probe_scalars(angles, forces, success, np.zeros(6), np.ones(6), (100.0, 200.0))
     assert out["probe/symmetric_start_success"] == pytest.approx(1.0 / 3.0)   # 0, 180 and 360 deg
-    assert out["probe/success_100N"] == pytest.approx(2.0 / 3.0) and out["probe/success_200N"] == pytest.approx(1.0 / 3.0)
+    assert out["probe/success_100N"] == pytest.approx(2.0 / 3.0)
+    assert out["probe/success_200N"] == pytest.approx(1.0 / 3.0)
     assert out["probe/success_rate"] == pytest.approx(0.5) and out["probe/foot_sliding_cm"] == 1.0
     assert "probe/symmetric_start_success" not in probe_scalars(angles[[1, 3]], forces[[1, 3]], success[[1, 3]],
                                                                  np.zeros(2), np.ones(2), (100.0, 200.0))

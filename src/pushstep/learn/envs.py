@@ -232,14 +232,15 @@ class EnvConfig:
     symmetric_start_share: float = 0.0
     """Share of the neutral-stance starts (the reference starts are left as they are; with
     ``reference_start_probability`` 0.5 a share of 0.2 is a tenth of all episodes) that start as ``eval pretrain``'s
-    symmetric start does: the neutral stance without joint noise, no wall, no heading offset, pushed exactly straight behind or
-    straight in front (0 or 180 deg from the layout heading, either as often) with the curriculum's force, onset
-    and duration. Why: the start's joint noise breaks the left-right tie for the policy, so training hardly meets
-    the exactly symmetric state in which a mirror-symmetric policy's mean action stays symmetric; the 3 h policies
-    of sessions 37-39 fall there straight in front at every force from 100 N (``symmetric_start_success``
-    0.00-0.44), where the shipped policy steps back on both feet. With ``quiet_onset_antisymmetric`` the noise keeps
-    such an episode nearly symmetric until the first step, so the recovery it rewards is one the mean action can
-    take. 0 = off (and no draw: the random stream is the same as without the field)."""
+    symmetric start does: the neutral stance without joint noise, no wall, no heading offset, pushed exactly
+    straight behind or straight in front (0 or 180 deg from the layout heading, either as often) with the
+    curriculum's force, onset and duration. Why: the start's joint noise breaks the left-right tie for the policy,
+    so training hardly meets the exactly symmetric state in which a mirror-symmetric policy's mean action stays
+    symmetric; the 3 h policies of sessions 37-39 fall there straight in front at every force from 100 N
+    (``symmetric_start_success`` 0.00-0.44), where the shipped policy steps back on both feet. With
+    ``quiet_onset_antisymmetric`` the noise keeps such an episode nearly symmetric until the first step, so the
+    recovery it rewards is one the mean action can take. 0 = off (and no draw: the random stream is the same as
+    without the field)."""
     heading_limit_deg: float = 0.0
     """End the episode, as a fall does (terminated, not bootstrapped), once the heading has turned more than
     this from the start heading beyond the turn the episode started with (a ``heading_offset_deg`` start or a
@@ -809,8 +810,8 @@ class PushRecoveryEnv:
                          "contype": m.geom_contype.copy(), "conaffinity": m.geom_conaffinity.copy(),
                          "group": m.geom_group.copy()})
         keep = ("force_max", "angle_fall_rate", "episode_step", "heading0", "start_turn", "wall_on", "push_force",
-                "lead_leg", "lead_step_phase", "air_steps", "from_reference", "had_quiet_onset", "_finished", "hist_pos", "hist_rot",
-                "hist_lin", "hist_ang", "prev_feet", "prev_contact", "prev_targets", "state")
+                "lead_leg", "lead_step_phase", "air_steps", "from_reference", "had_quiet_onset", "_finished",
+                "hist_pos", "hist_rot", "hist_lin", "hist_ang", "prev_feet", "prev_contact", "prev_targets", "state")
         return {"sims": sims, "rng": self.rng.bit_generator.state,
                 **{k: _copy(getattr(self, k)) for k in keep}}
 
