@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 from pushstep.body.skeleton import skeleton
-from pushstep.learn.envs import EnvConfig
+from pushstep.learn.env_config import EnvConfig
 from pushstep.learn.inference import FrozenActor
 from pushstep.learn.nets import Actor, ActorConfig
 from pushstep.learn.rewards import RewardConfig

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from pushstep.learn.discriminator import DiscriminatorConfig
-from pushstep.learn.envs import EnvConfig
+from pushstep.learn.env_config import EnvConfig
 from pushstep.learn.nets import ActorConfig, CriticConfig
 from pushstep.learn.ppo import PPOConfig
 from pushstep.learn.rewards import WEIGHTS, RewardConfig
