@@ -570,3 +570,59 @@ def test_falls_under_the_quiet_onset_leave_the_curriculum_only_when_asked(in_cur
         assert not env.had_quiet_onset.any()   # the new episodes start without it
     finally:
         env.close()
+
+
+def test_sector_curriculum_caps_the_sampled_force_by_direction_and_off_draws_as_before():
+    base = dict(n_envs=64, n_scenes=1, no_push_probability=0.0, reference_start_probability=0.0,
+                curriculum_start_N=40.0, angle_focus_sectors=4)
+    plain = PushRecoveryEnv(EnvConfig(**base), seed=3)
+    capped = PushRecoveryEnv(EnvConfig(**base, sector_curriculum=True), seed=3)
+    try:
+        for env in (plain, capped):
+            env.force_max = 200.0
+        capped.sector_force_max[:] = [60.0, 300.0, 300.0, 300.0]  # sector 0: pushes from behind, within 45 deg
+        capped.reset()
+        plain.reset()
+        angle, force = capped.push_status()["angle_deg"], capped.push_status()["force_N"]
+        behind = np.mod(angle, 360.0) < 90.0
+        assert behind.any() and (~behind).any()
+        lo = capped._force_range()[0]
+        assert (force[behind] <= 60.0 + 1e-9).all() and (force[behind] >= lo - 1e-9).all()
+        np.testing.assert_array_equal(force[~behind], plain.push_status()["force_N"][~behind])
+        np.testing.assert_array_equal(angle, plain.push_status()["angle_deg"])  # the same random stream
+        np.testing.assert_array_equal(capped.sector_force_ceiling(), [60.0, 200.0, 200.0, 200.0])
+    finally:
+        plain.close()
+        capped.close()
+
+
+def test_a_fall_lowers_the_ceiling_of_its_own_direction_only():
+    cfg = EnvConfig(n_envs=2, n_scenes=1, episode_s=5.0, no_push_probability=1.0, sector_curriculum=True,
+                    sector_curriculum_episodes=1, angle_focus_sectors=4, curriculum_start_N=40.0)
+    env = PushRecoveryEnv(cfg, seed=0)
+    try:
+        env.sector_force_max[:] = 150.0
+        env.reset({"angle": np.array([0.0, 0.0]), "force": np.full(2, 400.0), "duration": np.ones(2),
+                   "onset": np.full(2, 0.1), "wall": np.zeros(2, bool)}, noise=False)
+        fell = np.zeros(2, bool)
+        for _ in range(120):
+            _, _, term, _, _ = env.step(np.zeros((2, env.act_dim)))
+            fell |= term
+        assert fell.all()  # a PD hold pushed with 400 N from behind falls
+        env.update_curriculum()
+        np.testing.assert_array_equal(env.sector_force_max, [140.0, 150.0, 150.0, 150.0])
+    finally:
+        env.close()
+
+
+def test_a_checkpoint_from_before_the_sector_curriculum_starts_its_ceilings_at_f_max():
+    env = small_env(sector_curriculum=True)
+    try:
+        env.force_max = 180.0
+        state = env.get_state()
+        for key in ("sector_force_max", "_sector_fell", "_sector_survived"):
+            del state[key]
+        env.set_state(state)
+        assert (env.sector_force_max == 180.0).all()
+    finally:
+        env.close()

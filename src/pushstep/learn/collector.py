@@ -66,6 +66,9 @@ class Rollout:
     (``RewardConfig.needs_stance_gap``) and in checkpoints older than session 34)."""
     angle_fall_rate: np.ndarray | None = None
     """The env's running fall rate per push-direction sector after the collection (None before session 24)."""
+    sector_force_ceiling: np.ndarray | None = None
+    """The env's force ceiling per push-direction sector after the collection (F_max everywhere without
+    ``EnvConfig.sector_curriculum``; None in rollouts older than session 41)."""
     noise_scale: np.ndarray | None = None
     """(T, N) multiplier of the exploration noise each action was sampled with (``EnvConfig.quiet_onset_scale``,
     on the noise's antisymmetric part only with ``quiet_onset_antisymmetric``; None where it is off: 1 everywhere)."""
@@ -181,6 +184,7 @@ class Collector:
         ro.force_max = env.force_max
         ro.unstable_resets = int(env.unstable_resets)
         ro.angle_fall_rate = env.angle_fall_rate.copy()
+        ro.sector_force_ceiling = env.sector_force_ceiling()
         ro.collect_s = time.perf_counter() - t0
         return ro
 

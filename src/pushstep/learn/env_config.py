@@ -91,6 +91,16 @@ class EnvConfig:
     """Survival rate below which F_max goes back one step (not below curriculum_start_N)."""
     curriculum_episodes: int = 100
     """Pushed episodes a curriculum decision needs (fewer made F_max ratchet up on noise)."""
+    sector_curriculum: bool = False
+    """Each of the ``angle_focus_sectors`` equal push-direction sectors keeps its own force ceiling, stepped by
+    the curriculum's threshold, lower bound and step from that sector's own pushed episodes (the ones the
+    curriculum counts); a neutral-stance or reference start's sampled force is drawn up to the smaller of its
+    sector's ceiling and F_max (:mod:`pushstep.learn.sector_curriculum`; pushes continued from a clip keep the
+    clip's force). Why: F_max climbs on the sides' survival, and the sagittal pushes are then mostly beyond
+    recovery. Off, nothing is drawn or counted differently."""
+    sector_curriculum_episodes: int = 20
+    """Episodes of one sector a decision of its ceiling needs (16 sectors see ~6 of the 100 episodes F_max's
+    decision needs)."""
     action_scale: float = 1.0
     """Targets are neutral pose + action * scale * half joint range (clipped to the range): action 0 holds
     the neutral stance."""
@@ -278,5 +288,7 @@ class EnvConfig:
                              "that scale applies to)")
         if not 0.0 <= self.symmetric_start_share <= 1.0:
             raise ValueError(f"symmetric_start_share must be in [0, 1], got {self.symmetric_start_share!r}")
+        if self.sector_curriculum_episodes < 1:
+            raise ValueError(f"sector_curriculum_episodes must be >= 1, got {self.sector_curriculum_episodes!r}")
         if not 0.0 <= self.heading_limit_deg < 180.0:
             raise ValueError(f"heading_limit_deg must be in [0, 180) (0 = off), got {self.heading_limit_deg!r}")

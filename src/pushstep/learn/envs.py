@@ -25,6 +25,7 @@ from pushstep.learn.features import observation_and_windows, pose_windows, with_
 from pushstep.learn.observations import (HEADING_FEATURES, LEAD_LEG_FEATURES, LINK_FEATURES, heading_features,
                                          observation, yaw_of)
 from pushstep.learn.reference_states import ReferenceStates
+from pushstep.learn.sector_curriculum import capped_forces, step_ceilings
 from pushstep.physics.contacts import contact_table
 from pushstep.physics.measures import (FALL_HEAD_HEIGHT_M, body_velocities, centre_of_pressure, foot_sliding_increment,
                                        kinetic_energy, wrap_angle)
@@ -135,6 +136,10 @@ class PushRecoveryEnv:
         self._finished = {"fell": 0, "survived": 0}
         self.angle_fall_rate = np.zeros(cfg.angle_focus_sectors)
         """Running fall rate of the pushed episodes per push-direction sector (``angle_focus_*``)."""
+        self.sector_force_max = np.full(cfg.angle_focus_sectors, cfg.curriculum_start_N)
+        """Force ceiling of each push-direction sector (``sector_curriculum``)."""
+        self._sector_fell = np.zeros(cfg.angle_focus_sectors, dtype=int)
+        self._sector_survived = np.zeros(cfg.angle_focus_sectors, dtype=int)
         h = DISC_FRAMES
         self.hist_pos = np.zeros((self.n, h, self.n_bodies, 3))
         self.hist_rot = np.zeros((self.n, h, self.n_bodies, 3, 3))
@@ -207,12 +212,18 @@ class PushRecoveryEnv:
         return self._with_appended_features(obs, slice(None)), self._with_disc_lead_leg(windows)
 
     # ----- episodes ----------------------------------------------------------------------------
-    def _sample_pushes(self, count: int) -> dict[str, np.ndarray]:
-        cfg, rng = self.config, self.rng
+    def _force_range(self) -> tuple[float, float]:
+        """[lo, high] of the curriculum's force draw now."""
+        cfg = self.config
         span = cfg.curriculum_final_N - cfg.curriculum_start_N
         progress = 1.0 if span <= 0 else np.clip((self.force_max - cfg.curriculum_start_N) / span, 0.0, 1.0)
-        lo = progress * cfg.push_force_N[0]
-        force = rng.uniform(lo, max(self.force_max, lo), count) * (rng.random(count) >= cfg.no_push_probability)
+        lo = float(progress * cfg.push_force_N[0])
+        return lo, max(self.force_max, lo)
+
+    def _sample_pushes(self, count: int) -> dict[str, np.ndarray]:
+        cfg, rng = self.config, self.rng
+        lo, high = self._force_range()
+        force = rng.uniform(lo, high, count) * (rng.random(count) >= cfg.no_push_probability)
         share = cfg.angle_focus_share if self.force_max >= cfg.angle_focus_from_N else 0.0
         angle = sample_angles(rng, count, *cfg.push_angle_deg, self.angle_fall_rate, share, cfg.angle_focus_floor)
         return {"angle": angle, "force": force,
@@ -231,6 +242,7 @@ class PushRecoveryEnv:
         p = pushes if pushes is not None else self._sample_pushes(len(ids))
         from_ref = np.zeros(len(ids), dtype=bool)
         ref_idx = np.zeros(len(ids), dtype=int)
+        clip_push = np.zeros(len(ids), dtype=bool)
         if pushes is None and cfg.reference_start_probability > 0:
             from_ref = self.rng.random(len(ids)) < cfg.reference_start_probability
             ref_idx = self.rng.integers(len(self.reference), size=len(ids))
@@ -246,12 +258,16 @@ class PushRecoveryEnv:
             p = {**p, "wall": np.where(from_ref, self.reference.wall[ref_idx], p["wall"])}
             if pushed.any():
                 p = self._continue_reference_pushes(p, from_ref, ref_idx, ids)
-                ref_idx = p.pop("ref_idx")
+                ref_idx, clip_push = p.pop("ref_idx"), p.pop("moved")
         symmetric = np.zeros(len(ids), dtype=bool)
         if pushes is None and cfg.symmetric_start_share > 0:
             symmetric = (self.rng.random(len(ids)) < cfg.symmetric_start_share) & ~from_ref
             p = {**p, "angle": np.where(symmetric, 180.0 * self.rng.integers(2, size=len(ids)), p["angle"]),
                  "wall": np.where(symmetric, False, p["wall"])}
+        if pushes is None and cfg.sector_curriculum:
+            sector = sector_of(p["angle"], *cfg.push_angle_deg, cfg.angle_focus_sectors)
+            capped = capped_forces(p["force"], *self._force_range(), self.sector_force_max[sector])
+            p = {**p, "force": np.where(clip_push, p["force"], capped)}
         for part in self.parts:
             start = part.ids.start
             mask = (ids >= start) & (ids < part.ids.stop)
@@ -312,13 +328,13 @@ class PushRecoveryEnv:
                                    ids: np.ndarray) -> dict[str, np.ndarray]:
         """``p`` with ``reference_pushed_share`` of the reference starts moved to frames under a clip's push,
         whose push they continue from the first step (angle relative to the agent's layout heading); the rows
-        chosen are returned under ``ref_idx``."""
+        chosen are returned under ``ref_idx``, and which starts were moved under ``moved``."""
         ref, share = self.reference, self.config.reference_pushed_share
         push_rows = np.flatnonzero(ref.pushed)
         moved = from_ref & (self.rng.random(len(ids)) < share)
         ref_idx = np.where(moved, push_rows[self.rng.integers(len(push_rows), size=len(ids))], ref_idx)
         heading = np.degrees(np.concatenate([part.sim.scene.layout.headings for part in self.parts]))[ids]
-        return {**p, "ref_idx": ref_idx,
+        return {**p, "ref_idx": ref_idx, "moved": moved,
                 "angle": np.where(moved, ref.push_angle_deg[ref_idx] - heading, p["angle"]),
                 "force": np.where(moved, ref.push_force_N[ref_idx], p["force"]),
                 "duration": np.where(moved, ref.push_left_s[ref_idx], p["duration"]),
@@ -448,6 +464,10 @@ class PushRecoveryEnv:
             sector = sector_of(self.push_status()["angle_deg"][ended], *cfg.push_angle_deg, cfg.angle_focus_sectors)
             self.angle_fall_rate = update_fall_rates(self.angle_fall_rate, sector, terminated[ended],
                                                      cfg.angle_focus_memory)
+            if cfg.sector_curriculum:
+                in_count = counted[ended]
+                np.add.at(self._sector_fell, sector[in_count & terminated[ended]], 1)
+                np.add.at(self._sector_survived, sector[in_count & truncated[ended]], 1)
         if self.auto_reset and done.any():
             ids = np.flatnonzero(done)
             self.reset_agents(ids)
@@ -525,7 +545,20 @@ class PushRecoveryEnv:
             elif rate < cfg.curriculum_lower:
                 self.force_max = max(self.force_max - cfg.curriculum_step_N, cfg.curriculum_start_N)
             self._finished = {"fell": 0, "survived": 0}
+        if cfg.sector_curriculum:
+            self.sector_force_max, self._sector_fell, self._sector_survived = step_ceilings(
+                self.sector_force_max, self._sector_fell, self._sector_survived, cfg.sector_curriculum_episodes,
+                cfg.curriculum_threshold, cfg.curriculum_lower, cfg.curriculum_step_N, cfg.curriculum_start_N,
+                cfg.curriculum_final_N)
         return rate
+
+    def sector_force_ceiling(self) -> np.ndarray:
+        """Per push-direction sector, the highest force a sampled push can have now (F_max where
+        ``sector_curriculum`` is off)."""
+        lo, high = self._force_range()
+        if not self.config.sector_curriculum:
+            return np.full(len(self.sector_force_max), high)
+        return np.clip(self.sector_force_max, lo, high)
 
     # ----- exact checkpointing -----------------------------------------------------------------
     def get_state(self) -> dict:
@@ -540,6 +573,7 @@ class PushRecoveryEnv:
                          "group": m.geom_group.copy()})
         keep = ("force_max", "angle_fall_rate", "episode_step", "heading0", "start_turn", "wall_on", "push_force",
                 "lead_leg", "lead_step_phase", "air_steps", "from_reference", "had_quiet_onset", "_finished",
+                "sector_force_max", "_sector_fell", "_sector_survived",
                 "hist_pos", "hist_rot", "hist_lin", "hist_ang", "prev_feet", "prev_contact", "prev_targets", "state")
         return {"sims": sims, "rng": self.rng.bit_generator.state,
                 **{k: _copy(getattr(self, k)) for k in keep}}
@@ -561,6 +595,8 @@ class PushRecoveryEnv:
             mujoco.mj_step1(m, d)
             part.sim.last_contacts = contact_table(part.sim.scene)
         self.rng.bit_generator.state = state["rng"]
+        if "sector_force_max" not in state:  # saved before the sector curriculum: its ceilings start at F_max
+            self.sector_force_max = np.full(len(self.sector_force_max), float(state["force_max"]))
         if "prev_targets" not in state:  # saved before the low-pass existed: the scene's controls are the targets
             self.prev_targets = np.concatenate([p.sim.scene.data.ctrl[p.sim.scene.index.actuator] for p in self.parts])
         for k, v in state.items():

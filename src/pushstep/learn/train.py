@@ -373,6 +373,7 @@ class Trainer:
         self.iteration_count += 1
         self.samples += steps * n
         fall_rate = ro.angle_fall_rate if ro.angle_fall_rate is not None else np.full(1, np.nan)
+        ceiling = ro.sector_force_ceiling if ro.sector_force_ceiling is not None else np.full(1, ro.force_max)
         now = time.perf_counter()
         elapsed = now - self._last_done if self._last_done is not None else ro.collect_s + update_s
         self._last_done = now
@@ -390,6 +391,7 @@ class Trainer:
                     "episode/unstable_resets": float(ro.unstable_resets), "curriculum/force_max_N": ro.force_max,
                     "curriculum/angle_fall_rate_max": float(np.max(fall_rate)),
                     "curriculum/angle_fall_rate_mean": float(np.mean(fall_rate)),
+                    "curriculum/sector_ceiling_min_N": float(np.min(ceiling)),
                     "curriculum/survival": ro.survival, "perf/samples_per_s": steps * n / elapsed,
                     "perf/physics_fraction": ro.physics_s / elapsed, "perf/update_fraction": update_s / elapsed,
                     "perf/collect_fraction": ro.collect_s / elapsed, "ppo/std": self._mean_std()})
