@@ -553,19 +553,25 @@ def test_symmetric_starts_are_their_own_mirror_image_pushed_straight_on_without_
         EnvConfig(symmetric_start_share=-0.1)
 
 
+def _pd_hold_pushed(env, angles_deg, force_N=400.0, steps=120):
+    """Push each agent of ``env`` (PD hold, no start noise) at ``angles_deg`` for 1 s from 0.1 s; which fell."""
+    n = len(angles_deg)
+    env.reset({"angle": np.asarray(angles_deg, float), "force": np.full(n, force_N), "duration": np.ones(n),
+               "onset": np.full(n, 0.1), "wall": np.zeros(n, bool)}, noise=False)
+    fell = np.zeros(n, bool)
+    for _ in range(steps):
+        _, _, term, _, _ = env.step(np.zeros((n, env.act_dim)))
+        fell |= term
+    return fell
+
+
 @pytest.mark.parametrize("in_curriculum", [True, False])
 def test_falls_under_the_quiet_onset_leave_the_curriculum_only_when_asked(in_curriculum):
     cfg = EnvConfig(n_envs=2, n_scenes=1, episode_s=5.0, quiet_onset_scale=0.25, no_push_probability=1.0,
                     quiet_onset_in_curriculum=in_curriculum)
     env = PushRecoveryEnv(cfg, seed=0)
     try:
-        env.reset({"angle": np.array([0.0, 90.0]), "force": np.full(2, 400.0), "duration": np.ones(2),
-                   "onset": np.full(2, 0.1), "wall": np.zeros(2, bool)}, noise=False)
-        fell = np.zeros(2, bool)
-        for _ in range(120):
-            _, _, term, _, _ = env.step(np.zeros((2, env.act_dim)))
-            fell |= term
-        assert fell.all()   # a PD hold falls either way; only the straight push had the quiet onset
+        assert _pd_hold_pushed(env, [0.0, 90.0]).all()   # it falls either way; only the straight push was quiet
         assert env._finished == {"fell": 2 if in_curriculum else 1, "survived": 0}
         assert not env.had_quiet_onset.any()   # the new episodes start without it
     finally:
@@ -602,13 +608,7 @@ def test_a_fall_lowers_the_ceiling_of_its_own_direction_only():
     env = PushRecoveryEnv(cfg, seed=0)
     try:
         env.sector_force_max[:] = 150.0
-        env.reset({"angle": np.array([0.0, 0.0]), "force": np.full(2, 400.0), "duration": np.ones(2),
-                   "onset": np.full(2, 0.1), "wall": np.zeros(2, bool)}, noise=False)
-        fell = np.zeros(2, bool)
-        for _ in range(120):
-            _, _, term, _, _ = env.step(np.zeros((2, env.act_dim)))
-            fell |= term
-        assert fell.all()  # a PD hold pushed with 400 N from behind falls
+        assert _pd_hold_pushed(env, [0.0, 0.0]).all()  # a PD hold pushed with 400 N from behind falls
         env.update_curriculum()
         np.testing.assert_array_equal(env.sector_force_max, [140.0, 150.0, 150.0, 150.0])
     finally:
